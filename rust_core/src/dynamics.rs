@@ -5,6 +5,7 @@
 //! trailer's heading (rear to hitch), positive towards +x; `beta` is the cab relative to the
 //! trailer; `theta` the steering angle relative to the cab. The rig always reverses.
 
+use crate::detmath;
 use crate::error::{Error, Result};
 
 /// Physical parameters of the rig (the paper's Table 1).
@@ -95,17 +96,18 @@ impl State {
 
     /// Position of the hitch (the trailer's front).
     pub fn hitch(&self, p: &Params) -> (f64, f64) {
+        let (sa, ca) = detmath::sin_cos(self.alpha);
         (
-            self.x + p.trailer_length * self.alpha.sin(),
-            self.y + p.trailer_length * self.alpha.cos(),
+            self.x + p.trailer_length * sa,
+            self.y + p.trailer_length * ca,
         )
     }
 
     /// Position of the cab's front: the cab's heading is `alpha + beta`.
     pub fn cab_front(&self, p: &Params) -> (f64, f64) {
         let (hx, hy) = self.hitch(p);
-        let h = self.alpha + self.beta;
-        (hx + p.cab_length * h.sin(), hy + p.cab_length * h.cos())
+        let (sh, ch) = detmath::sin_cos(self.alpha + self.beta);
+        (hx + p.cab_length * sh, hy + p.cab_length * ch)
     }
 }
 
@@ -156,32 +158,108 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
 }
 
-#[inline]
-fn asin_clamped(a: f64) -> f64 {
-    a.clamp(-1.0, 1.0).asin()
+#[inline(always)]
+fn asin_clamped<const SMALL: bool>(a: f64) -> f64 {
+    let a = a.clamp(-1.0, 1.0);
+    if SMALL {
+        detmath::asin_small(a)
+    } else {
+        detmath::asin(a)
+    }
 }
 
-/// One step of the chosen model with steering angle `theta` (radians). Pure.
+impl Params {
+    /// Whether both arcsine arguments of a step are below 1/2 in magnitude for every state and
+    /// every `|theta| <= 30` degrees: `|d_c sin(beta) / L_T| <= v / L_T` and
+    /// `|v sin(theta) / L_C| <= v / (2 L_C)` (`sin` of the double nearest 30 degrees is under
+    /// 1/2), with a margin for rounding. The paper's rig
+    /// (`v / L_T = 1/8`, `v / (2 L_C) = 1/4`) qualifies; then [`step_in_range`] may use
+    /// `SMALL_ASIN`.
+    pub fn small_asin(&self) -> bool {
+        let margin = 0.49;
+        self.v / self.trailer_length < margin && self.v * 0.5 / self.cab_length < margin
+    }
+}
+
+/// Wraps an angle in (-2 pi, 2 pi) to (-pi, pi] with one add: the same bits as
+/// [`wrap_angle`] there (`rem_euclid` is exact, and so is this subtraction by Sterbenz), and no
+/// call, so a loop of it vectorises.
+#[inline(always)]
+pub fn wrap_angle_near(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    if a > PI {
+        a - TAU
+    } else if a <= -PI {
+        a + TAU
+    } else {
+        a
+    }
+}
+
+/// One step of the chosen model with steering angle `theta` (radians). Pure. The sines,
+/// cosines and arcsines are [`detmath`]'s, so a step gives the same bits on every platform.
 ///
 /// The returned `alpha` is wrapped to (-pi, pi]; `beta` is not wrapped (a jackknife ends the
 /// episode long before it matters).
 #[inline]
 pub fn step(model: Model, p: &Params, s: &State, theta: f64) -> State {
-    let d_c = -p.v * theta.cos(); // (2)
-    let d_t = d_c * s.beta.cos(); // (3)
-    let (sa, ca) = s.alpha.sin_cos();
+    step_impl::<true, false>(model, p, s, theta)
+}
+
+/// [`step`] without its range checks: the same bits as `step` when `alpha` is in (-pi, pi],
+/// `|beta|` is at most [`detmath::REDUCE_LIMIT`] and `|theta|` at most 30 degrees (every
+/// step of an episode is: alpha is wrapped, beta ends the episode past 180 degrees and theta is
+/// clamped to 30), and, with `SMALL_ASIN`, when `p.small_asin()`. It has no branch and no
+/// call on the state, so a loop of it over arrays vectorises; outside that range its result is
+/// unspecified (but never undefined behaviour).
+#[inline(always)]
+pub fn step_in_range<const SMALL_ASIN: bool>(
+    model: Model,
+    p: &Params,
+    s: &State,
+    theta: f64,
+) -> State {
+    step_impl::<false, SMALL_ASIN>(model, p, s, theta)
+}
+
+#[inline(always)]
+fn step_impl<const CHECKED: bool, const SMALL_ASIN: bool>(
+    model: Model,
+    p: &Params,
+    s: &State,
+    theta: f64,
+) -> State {
+    let sin_cos = |v: f64| {
+        if CHECKED {
+            detmath::sin_cos(v)
+        } else {
+            detmath::sin_cos_reduced(v)
+        }
+    };
+    let (st, ct) = sin_cos(theta);
+    let (sb, cb) = sin_cos(s.beta);
+    let (sa, ca) = sin_cos(s.alpha);
+    let d_c = -p.v * ct; // (2)
+    let d_t = d_c * cb; // (3)
     let x = s.x + d_t * sa; // (4)
     let y = s.y + d_t * ca; // (5)
-    let d_alpha = -asin_clamped(d_c * s.beta.sin() / p.trailer_length); // (6)
-    let d_beta = -asin_clamped(-p.v * theta.sin() / p.cab_length); // (7)
+                            // The divisions by the lengths are multiplications by their reciprocals, which a loop over
+                            // many rigs computes once.
+    let d_alpha = -asin_clamped::<SMALL_ASIN>(d_c * sb * (1.0 / p.trailer_length)); // (6)
+    let d_beta = -asin_clamped::<SMALL_ASIN>(-p.v * st * (1.0 / p.cab_length)); // (7)
     let beta = match model {
         Model::Paper => s.beta + d_beta,
         Model::Kinematic => s.beta + d_beta - d_alpha,
     };
+    let alpha = s.alpha + d_alpha;
     State {
         x,
         y,
-        alpha: wrap_angle(s.alpha + d_alpha),
+        alpha: if CHECKED {
+            wrap_angle(alpha)
+        } else {
+            wrap_angle_near(alpha)
+        },
         beta,
     }
 }
@@ -283,6 +361,26 @@ mod tests {
         assert_eq!(wrap_angle(std::f64::consts::PI), std::f64::consts::PI);
         assert!((wrap_angle(-std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-15);
         assert!((wrap_angle(7.0) - (7.0 - std::f64::consts::TAU)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn small_asin_holds_for_the_paper_rig_only_when_provable() {
+        assert!(P.small_asin());
+        assert!(Params::default().small_asin());
+        // v / L_T >= 0.49: the trailer's arcsine may pass 1/2.
+        assert!(!Params {
+            v: 1.0,
+            cab_length: 2.0,
+            trailer_length: 2.0
+        }
+        .small_asin());
+        // v sin(30) / L_C >= 0.49.
+        assert!(!Params {
+            v: 1.0,
+            cab_length: 1.0,
+            trailer_length: 8.0
+        }
+        .small_asin());
     }
 
     #[test]

@@ -4,6 +4,7 @@
 
 pub mod batch;
 pub mod control;
+pub mod detmath;
 pub mod dynamics;
 pub mod error;
 pub mod fuzzy;

@@ -428,10 +428,12 @@ pub mod reward {
 #[inline]
 pub fn potential(s: &State) -> f64 {
     // sqrt(x^2 + y^2) rather than hypot: the workspace is far from overflow and glibc's
-    // hypot costs a sixth of a batch step.
-    -((s.x * s.x + s.y * s.y).sqrt() / reward::DISTANCE_SCALE
-        + s.x.abs() / reward::LATERAL_SCALE
-        + s.alpha.abs().to_degrees() / reward::ANGLE_SCALE_DEG)
+    // hypot costs a sixth of a batch step. Multiplications by the scales' reciprocals (folded
+    // at compile time) rather than divisions: a division costs as much as the rest together
+    // in the batch's vectorised loop.
+    -((s.x * s.x + s.y * s.y).sqrt() * (1.0 / reward::DISTANCE_SCALE)
+        + s.x.abs() * (1.0 / reward::LATERAL_SCALE)
+        + s.alpha.abs().to_degrees() * (1.0 / reward::ANGLE_SCALE_DEG))
 }
 
 #[inline]
@@ -465,11 +467,13 @@ pub const OBS_BOUND: f32 = 2.0;
 /// terminal step can leave [-1, 1], and only by one step's travel).
 #[inline]
 pub fn observe(cfg: &TaskConfig, s: &State) -> [f32; OBS_DIM] {
+    // Reciprocals rather than divisions (see `potential`); a loop over many states computes
+    // them once.
     let o = [
-        s.x / cfg.x_limit,
-        2.0 * s.y / cfg.y_max - 1.0,
-        s.alpha.to_degrees() / 180.0,
-        s.beta.to_degrees() / cfg.jackknife_deg,
+        s.x * (1.0 / cfg.x_limit),
+        2.0 * s.y * (1.0 / cfg.y_max) - 1.0,
+        s.alpha.to_degrees() * (1.0 / 180.0),
+        s.beta.to_degrees() * (1.0 / cfg.jackknife_deg),
     ];
     o.map(|v| (v as f32).clamp(-OBS_BOUND, OBS_BOUND))
 }
@@ -497,11 +501,24 @@ impl StepResult {
 /// the rear reached `y <= 0`) and the outcome of this step, ignoring the step limit.
 #[inline]
 pub fn advance(cfg: &TaskConfig, s: &State, theta: f64, hitch: Option<f64>) -> (State, Outcome) {
+    let s0 = start_of_step(s, hitch);
+    judge(cfg, &s0, step(cfg.model, &cfg.params, &s0, theta))
+}
+
+/// The state a step starts from: `s`, with beta forced to `hitch` in hitch mode.
+#[inline(always)]
+pub fn start_of_step(s: &State, hitch: Option<f64>) -> State {
     let mut s0 = *s;
     if let Some(b) = hitch {
         s0.beta = b;
     }
-    let s1 = step(cfg.model, &cfg.params, &s0, theta);
+    s0
+}
+
+/// Judges the step from `s0` to `s1` (the second half of [`advance`]): the state to keep
+/// (interpolated to the dock-line crossing when `s1.y <= 0`) and this step's outcome.
+#[inline]
+pub fn judge(cfg: &TaskConfig, s0: &State, s1: State) -> (State, Outcome) {
     if s1.y <= 0.0 {
         // Judge at the crossing, interpolating within the step.
         let f = s0.y / (s0.y - s1.y);

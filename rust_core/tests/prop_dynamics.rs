@@ -11,7 +11,8 @@
 //! - a snapshot restored into another episode continues identically (steps and resets).
 //!
 //! `dynamics::step` alone: any finite state (even far outside the workspace) and any finite
-//! steering angle give a finite state with a wrapped `alpha`.
+//! steering angle give a finite state with a wrapped `alpha`; inside an episode's range,
+//! `step_in_range` (the batch's vectorised form) gives the same bits as `step`.
 
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -19,7 +20,9 @@ use std::sync::Arc;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use truck_core::control::FlcC;
-use truck_core::dynamics::{step, wrap_angle, Model, Params, State};
+use truck_core::dynamics::{
+    step, step_in_range, wrap_angle, wrap_angle_near, Model, Params, State,
+};
 use truck_core::task::{
     observe, ActionMode, Episode, Outcome, SetpointTracker, StepResult, TaskConfig, OBS_BOUND,
 };
@@ -429,6 +432,73 @@ fn invalid_params_are_rejected_never_stepped() {
                 ..p
             };
             prop_assert!(q.validate().is_err());
+            Ok(())
+        })
+        .unwrap();
+}
+
+#[test]
+fn step_in_range_is_step_bit_for_bit_on_episode_states() {
+    let state = (
+        -1e4f64..1e4,
+        -1e4f64..1e4,
+        -PI..=PI,
+        -3.5f64..3.5,
+        -PI / 6.0..=PI / 6.0,
+    );
+    runner(4096)
+        .run(&(params(), model(), state), |(p, m, (x, y, a, b, th))| {
+            let s = State {
+                x,
+                y,
+                alpha: wrap_angle(a),
+                beta: b,
+            };
+            let want = step(m, &p, &s, th);
+            let bits = |s: State| [s.x, s.y, s.alpha, s.beta].map(f64::to_bits);
+            let got = step_in_range::<false>(m, &p, &s, th);
+            prop_assert_eq!(bits(got), bits(want), "{:?} theta {}", s, th);
+            if p.small_asin() {
+                let got = step_in_range::<true>(m, &p, &s, th);
+                prop_assert_eq!(bits(got), bits(want), "small asin: {:?} {:?}", p, s);
+            }
+            Ok(())
+        })
+        .unwrap();
+}
+
+#[test]
+fn wrap_angle_near_is_wrap_angle_bit_for_bit_inside_two_pi() {
+    use std::f64::consts::TAU;
+    let mut edges = vec![];
+    for c in [-PI, PI, -TAU, TAU, 1.5 * PI, -1.5 * PI] {
+        let (mut lo, mut hi) = (c, c);
+        for _ in 0..8 {
+            edges.extend([lo, hi]);
+            // f64::next_down / next_up need Rust 1.86; these are finite and nonzero.
+            lo = f64::from_bits(if lo > 0.0 {
+                lo.to_bits() - 1
+            } else {
+                lo.to_bits() + 1
+            });
+            hi = f64::from_bits(if hi > 0.0 {
+                hi.to_bits() + 1
+            } else {
+                hi.to_bits() - 1
+            });
+        }
+    }
+    for a in edges.into_iter().filter(|a| a.abs() < TAU) {
+        assert_eq!(
+            wrap_angle_near(a).to_bits(),
+            wrap_angle(a).to_bits(),
+            "{a:e}"
+        );
+    }
+    runner(4096)
+        .run(&(-TAU..TAU), |a| {
+            prop_assume!(a.abs() < TAU);
+            prop_assert_eq!(wrap_angle_near(a).to_bits(), wrap_angle(a).to_bits());
             Ok(())
         })
         .unwrap();
