@@ -3,9 +3,11 @@
 //! [`Batch`] holds N rigs in structure-of-arrays form and steps them all with one call that
 //! writes observations, rewards, flags and outcome codes into caller-owned buffers: no
 //! allocation per step. The per-env work is exactly [`Episode::step`](crate::task::Episode)'s:
-//! it calls the same [`advance`], [`observe`], [`potential`], [`terminal_bonus`],
-//! [`sample_state`] and [`action_to_deg`], so env `i` seeded with `s` reproduces, bit for bit,
-//! a single `Episode` seeded with `s` and reset whenever its episode ends.
+//! it calls the same [`controls`], [`judge`], [`observe`], [`potential`], [`terminal_bonus`],
+//! [`sample_state`] and [`action_to_deg`], and [`step_in_range`], which is `dynamics::step`
+//! bit for bit on an episode's states, so env `i` seeded with `s` reproduces, bit for bit, a
+//! single `Episode` seeded with `s` and reset whenever its episode ends. The dynamics of 64
+//! envs at a time run as one vectorised loop.
 //!
 //! Autoreset follows Gymnasium 1.x:
 //! - [`Autoreset::NextStep`]: an env whose episode ended in the previous step is reset by this
@@ -23,10 +25,10 @@ use std::sync::Arc;
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 
-use crate::dynamics::State;
+use crate::dynamics::{step_in_range, Model, State};
 use crate::error::{Error, Result};
 use crate::task::{
-    action_to_deg, advance, check_tracker, controls, observe, potential, sample_state,
+    action_to_deg, check_tracker, controls, judge, observe, potential, sample_state, start_of_step,
     terminal_bonus, ActionMode, Outcome, SetpointTracker, TaskConfig, MAX_ANGLE_DEG, OBS_DIM,
 };
 
@@ -247,20 +249,257 @@ struct Shared<'a> {
     tracker: Option<&'a dyn SetpointTracker>,
 }
 
+/// Envs stepped together: one scalar pass for the controls, one vectorised pass that does the
+/// whole step of every env as if it were ordinary, and one scalar pass that redoes the few
+/// that are not (resets, dock-line crossings, SameStep endings).
+const BLOCK: usize = 64;
+
+/// A block's scratch space.
+#[derive(Clone, Copy)]
+struct Scratch {
+    /// Where each step starts (hitch applied), and its steering angle in radians.
+    x0: [f64; BLOCK],
+    y0: [f64; BLOCK],
+    alpha0: [f64; BLOCK],
+    beta0: [f64; BLOCK],
+    theta: [f64; BLOCK],
+    /// Where it ends, before judging.
+    x1: [f64; BLOCK],
+    y1: [f64; BLOCK],
+    alpha1: [f64; BLOCK],
+    beta1: [f64; BLOCK],
+    /// `potential` and the observation there, and the step's reward and outcome code, all
+    /// as if the step were ordinary.
+    phi1: [f64; BLOCK],
+    obs1: [[f32; BLOCK]; OBS_DIM],
+    reward: [f64; BLOCK],
+    code: [u8; BLOCK],
+    /// What the vectorised pass overwrites and the fix-up needs.
+    phi_prev: [f64; BLOCK],
+    steps_prev: [u32; BLOCK],
+    /// NextStep: the env ended in the previous step and is reset in this one.
+    reset: [bool; BLOCK],
+    /// The vectorised pass got this env wrong; `commit` redoes it.
+    special: [bool; BLOCK],
+}
+
+impl Scratch {
+    fn new() -> Box<Self> {
+        Box::new(Scratch {
+            x0: [0.0; BLOCK],
+            y0: [0.0; BLOCK],
+            alpha0: [0.0; BLOCK],
+            beta0: [0.0; BLOCK],
+            theta: [0.0; BLOCK],
+            x1: [0.0; BLOCK],
+            y1: [0.0; BLOCK],
+            alpha1: [0.0; BLOCK],
+            beta1: [0.0; BLOCK],
+            phi1: [0.0; BLOCK],
+            obs1: [[0.0; BLOCK]; OBS_DIM],
+            reward: [0.0; BLOCK],
+            code: [0; BLOCK],
+            phi_prev: [0.0; BLOCK],
+            steps_prev: [0; BLOCK],
+            reset: [false; BLOCK],
+            special: [false; BLOCK],
+        })
+    }
+    fn start(&self, k: usize) -> State {
+        State {
+            x: self.x0[k],
+            y: self.y0[k],
+            alpha: self.alpha0[k],
+            beta: self.beta0[k],
+        }
+    }
+    fn end(&self, k: usize) -> State {
+        State {
+            x: self.x1[k],
+            y: self.y1[k],
+            alpha: self.alpha1[k],
+            beta: self.beta1[k],
+        }
+    }
+}
+
+/// `terminal_bonus` as selects, which vectorise (a `match` becomes a table lookup).
+#[inline(always)]
+fn bonus(o: Outcome) -> f64 {
+    use crate::task::reward;
+    let b = if o == Outcome::Jackknifed {
+        reward::JACKKNIFED
+    } else {
+        0.0
+    };
+    let b = if o == Outcome::OutOfBounds {
+        reward::OUT_OF_BOUNDS
+    } else {
+        b
+    };
+    if o == Outcome::Truncated {
+        reward::TRUNCATED
+    } else {
+        b
+    }
+}
+
+/// The vectorised pass over a block's `m` envs: every env's step (exactly `dynamics::step`,
+/// see `step_in_range`), judged as if the rear had not crossed the dock line, with its
+/// potential, observation, reward and outcome code, into `sc`. It marks in `sc.special` the
+/// envs it got wrong (reset by NextStep, crossed the dock line, ended in a
+/// SameStep step). With AVX2 (detected at run time) it runs 4 lanes wide, otherwise 2 (SSE2);
+/// both round every lane as scalar code does, so the bits are the same on every x86-64 CPU.
+fn vector_pass(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            unsafe { vector_pass_avx2(sh, sc, m) };
+            return;
+        }
+    }
+    vector_pass_any(sh, sc, m);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn vector_pass_avx2(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
+    vector_pass_any(sh, sc, m);
+}
+
+#[inline(always)]
+fn vector_pass_any(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
+    // One loop per model and arcsine range, so both are constants inside it.
+    match (sh.cfg.model, sh.cfg.params.small_asin()) {
+        (Model::Paper, true) => vector_pass_model::<true>(Model::Paper, sh, sc, m),
+        (Model::Paper, false) => vector_pass_model::<false>(Model::Paper, sh, sc, m),
+        (Model::Kinematic, true) => vector_pass_model::<true>(Model::Kinematic, sh, sc, m),
+        (Model::Kinematic, false) => vector_pass_model::<false>(Model::Kinematic, sh, sc, m),
+    }
+}
+
+#[inline(always)]
+fn vector_pass_model<const SMALL_ASIN: bool>(
+    model: Model,
+    sh: &Shared<'_>,
+    sc: &mut Scratch,
+    m: usize,
+) {
+    let cfg = sh.cfg;
+    let p = cfg.params;
+    let same_step = sh.autoreset == Autoreset::SameStep;
+    for k in 0..m.min(BLOCK) {
+        let n = step_in_range::<SMALL_ASIN>(model, &p, &sc.start(k), sc.theta[k]);
+        sc.x1[k] = n.x;
+        sc.y1[k] = n.y;
+        sc.alpha1[k] = n.alpha;
+        sc.beta1[k] = n.beta;
+        let phi1 = potential(&n);
+        sc.phi1[k] = phi1;
+        for (col, o) in sc.obs1.iter_mut().zip(observe(cfg, &n)) {
+            col[k] = o;
+        }
+    }
+    for k in 0..m.min(BLOCK) {
+        let n = sc.end(k);
+        let phi1 = sc.phi1[k];
+        // `judge` without the crossing, then the step limit.
+        let crossed = n.y <= 0.0;
+        let jackknifed = n.beta.abs().to_degrees() > cfg.jackknife_deg;
+        let out_of_bounds = (n.x.abs() > cfg.x_limit) | (n.y > cfg.y_max);
+        let count = sc.steps_prev[k] + 1;
+        let o = if jackknifed {
+            Outcome::Jackknifed
+        } else if out_of_bounds {
+            Outcome::OutOfBounds
+        } else if count >= cfg.max_steps {
+            Outcome::Truncated
+        } else {
+            Outcome::Running
+        };
+        sc.code[k] = o as u8;
+        sc.reward[k] = phi1 - sc.phi_prev[k] + bonus(o);
+        sc.special[k] = sc.reset[k] | crossed | (same_step & (o != Outcome::Running));
+    }
+}
+
 impl Shared<'_> {
-    /// Steps every env of `l` serially.
+    /// Steps every env of `l` serially, a block at a time.
     fn run(&self, l: &mut Lanes<'_>) {
-        let max_steps = self.cfg.max_steps;
-        for j in 0..l.len() {
+        let mut sc = Scratch::new();
+        let n = l.len();
+        let mut start = 0;
+        while start < n {
+            let m = BLOCK.min(n - start);
+            self.prepare(l, start, m, &mut sc);
+            vector_pass(self, &mut sc, m);
+            self.commit(l, start, m, &sc);
+            self.write_extras(l, start, m);
+            start += m;
+        }
+    }
+
+    /// The scalar pass before the vectorised one: each env's controls (the tracker is a trait
+    /// object) and what the vectorised pass overwrites.
+    fn prepare(&self, l: &Lanes<'_>, start: usize, m: usize, sc: &mut Scratch) {
+        let next_step = self.autoreset == Autoreset::NextStep;
+        for k in 0..m {
+            let j = start + k;
             let before = State {
                 x: l.x[j],
                 y: l.y[j],
                 alpha: l.alpha[j],
                 beta: l.beta[j],
             };
-            let (state, reward, code) = if self.autoreset == Autoreset::NextStep
-                && l.outcome[j].is_done()
-            {
+            let reset = next_step && l.outcome[j].is_done();
+            // An env that NextStep resets is stepped too, and the step thrown away.
+            let (theta, s0) = if reset {
+                (0.0, before)
+            } else {
+                // Validated by the caller: finite.
+                let action_deg = l.actions[j].clamp(-1.0, 1.0) * MAX_ANGLE_DEG;
+                let (theta_deg, hitch) = controls(self.mode, self.tracker, &before, action_deg);
+                (theta_deg.to_radians(), start_of_step(&before, hitch))
+            };
+            sc.x0[k] = s0.x;
+            sc.y0[k] = s0.y;
+            sc.alpha0[k] = s0.alpha;
+            sc.beta0[k] = s0.beta;
+            sc.theta[k] = theta;
+            sc.phi_prev[k] = l.phi[j];
+            sc.steps_prev[k] = l.steps[j];
+            sc.reset[k] = reset;
+        }
+    }
+
+    /// The scalar pass after the vectorised one: writes its results to the lanes and outputs,
+    /// and redoes the envs it marked, exactly as `Episode::step` and `Episode::reset_random`
+    /// would.
+    fn commit(&self, l: &mut Lanes<'_>, start: usize, m: usize, sc: &Scratch) {
+        for k in 0..m {
+            let j = start + k;
+            if !sc.special[k] {
+                let code = sc.code[k];
+                l.x[j] = sc.x1[k];
+                l.y[j] = sc.y1[k];
+                l.alpha[j] = sc.alpha1[k];
+                l.beta[j] = sc.beta1[k];
+                l.phi[j] = sc.phi1[k];
+                l.steps[j] = sc.steps_prev[k] + 1;
+                l.outcome[j] = Outcome::ALL[code as usize];
+                for d in 0..OBS_DIM {
+                    l.out.obs[j * OBS_DIM + d] = sc.obs1[d][k];
+                }
+                l.out.rewards[j] = sc.reward[k];
+                // Ordinary steps end only by jackknife, leaving the workspace or the limit.
+                l.out.terminated[j] =
+                    code == Outcome::Jackknifed as u8 || code == Outcome::OutOfBounds as u8;
+                l.out.truncated[j] = code == Outcome::Truncated as u8;
+                l.out.outcomes[j] = code;
+                continue;
+            }
+            let (state, reward, code) = if sc.reset[k] {
                 // Ended in the previous step: reset now, ignore the action.
                 let s = sample_state(&mut l.rng[j], &self.cfg.reset);
                 l.steps[j] = 0;
@@ -268,16 +507,19 @@ impl Shared<'_> {
                 l.phi[j] = potential(&s);
                 (s, 0.0, Outcome::Running)
             } else {
-                // Validated by the caller: finite.
-                let action_deg = l.actions[j].clamp(-1.0, 1.0) * MAX_ANGLE_DEG;
-                let (theta_deg, hitch) = controls(self.mode, self.tracker, &before, action_deg);
-                let (next, mut outcome) = advance(self.cfg, &before, theta_deg.to_radians(), hitch);
-                let steps = l.steps[j] + 1;
-                if outcome == Outcome::Running && steps >= max_steps {
+                let ended = sc.end(k);
+                let crossed = ended.y <= 0.0;
+                let (next, mut outcome) = judge(self.cfg, &sc.start(k), ended);
+                let steps = sc.steps_prev[k] + 1;
+                if outcome == Outcome::Running && steps >= self.cfg.max_steps {
                     outcome = Outcome::Truncated;
                 }
-                let phi_next = potential(&next);
-                let reward = phi_next - l.phi[j] + terminal_bonus(outcome);
+                let phi_next = if crossed {
+                    potential(&next)
+                } else {
+                    sc.phi1[k]
+                };
+                let reward = phi_next - sc.phi_prev[k] + terminal_bonus(outcome);
                 if self.autoreset == Autoreset::SameStep && outcome.is_done() {
                     if let Some(fo) = l.out.final_obs.as_deref_mut() {
                         fo[j * OBS_DIM..(j + 1) * OBS_DIM]
@@ -310,11 +552,26 @@ impl Shared<'_> {
             l.out.terminated[j] = code.is_terminal();
             l.out.truncated[j] = code == Outcome::Truncated;
             l.out.outcomes[j] = code as u8;
-            if let Some(sd) = l.out.state_deg.as_deref_mut() {
-                sd[j * 4..j * 4 + 4].copy_from_slice(&state.to_degrees());
+        }
+    }
+
+    /// The optional per-env outputs, from the lanes as the step left them.
+    fn write_extras(&self, l: &mut Lanes<'_>, start: usize, m: usize) {
+        if let Some(sd) = l.out.state_deg.as_deref_mut() {
+            for j in start..start + m {
+                let s = State {
+                    x: l.x[j],
+                    y: l.y[j],
+                    alpha: l.alpha[j],
+                    beta: l.beta[j],
+                };
+                sd[j * 4..j * 4 + 4].copy_from_slice(&s.to_degrees());
             }
-            if let Some(st) = l.out.steps.as_deref_mut() {
-                st[j] = l.steps[j] as i64;
+        }
+        if let Some(st) = l.out.steps.as_deref_mut() {
+            let r = start..start + m;
+            for (d, &s) in st[r.clone()].iter_mut().zip(&l.steps[r]) {
+                *d = s as i64;
             }
         }
     }
@@ -780,14 +1037,24 @@ mod tests {
 
     /// Env i of a batch against a single Episode seeded alike, reset whenever it ends.
     fn check_against_episodes(mode: ActionMode, auto: Autoreset, n: usize, t_max: usize) {
+        check_against_episodes_with(cfg(), mode, auto, n, t_max);
+    }
+
+    fn check_against_episodes_with(
+        c: TaskConfig,
+        mode: ActionMode,
+        auto: Autoreset,
+        n: usize,
+        t_max: usize,
+    ) {
         let seeds: Vec<u64> = (0..n as u64).map(|i| 1000 + 7 * i).collect();
-        let mut b = Batch::new(cfg(), n, mode, auto, tracker(mode)).unwrap();
+        let mut b = Batch::new(c, n, mode, auto, tracker(mode)).unwrap();
         b.seed(&seeds).unwrap();
         b.reset_random();
         let mut eps: Vec<Episode> = seeds
             .iter()
             .map(|&s| {
-                let mut e = Episode::new(cfg(), mode, tracker(mode)).unwrap();
+                let mut e = Episode::new(c, mode, tracker(mode)).unwrap();
                 e.seed(s);
                 e.reset_random();
                 e
@@ -857,6 +1124,95 @@ mod tests {
     fn batch_equals_episodes_same_step() {
         for mode in [ActionMode::Steer, ActionMode::Hitch, ActionMode::Setpoint] {
             check_against_episodes(mode, Autoreset::SameStep, 8, 400);
+        }
+    }
+
+    #[test]
+    fn batch_equals_episodes_over_several_blocks_both_models_both_arcsine_paths() {
+        // 150 envs: two full blocks and a partial one. A trailer shorter than 2 v takes the
+        // general arcsine (`Params::small_asin` is false).
+        let short = crate::dynamics::Params {
+            v: 1.0,
+            cab_length: 2.0,
+            trailer_length: 1.5,
+        };
+        assert!(!short.small_asin());
+        for model in [Model::Paper, Model::Kinematic] {
+            for params in [crate::dynamics::Params::default(), short] {
+                let c = TaskConfig {
+                    model,
+                    params,
+                    ..cfg()
+                };
+                for auto in [Autoreset::NextStep, Autoreset::SameStep] {
+                    for mode in [ActionMode::Steer, ActionMode::Hitch, ActionMode::Setpoint] {
+                        check_against_episodes_with(c, mode, auto, 150, 150);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The vectorised pass compiled for the baseline (SSE2 on x86-64) and the one the CPU
+    /// gets at run time (AVX2 here) give the same bits.
+    #[test]
+    fn vector_pass_is_the_same_at_every_width() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut u = |lo: f64, hi: f64| {
+            let v = (rand_core::Rng::next_u64(&mut rng) >> 11) as f64 / (1u64 << 53) as f64;
+            lo + (hi - lo) * v
+        };
+        for model in [Model::Paper, Model::Kinematic] {
+            for tl in [8.0, 1.5] {
+                for auto in [Autoreset::NextStep, Autoreset::SameStep] {
+                    let c = TaskConfig {
+                        model,
+                        params: crate::dynamics::Params {
+                            trailer_length: tl,
+                            ..Default::default()
+                        },
+                        ..cfg()
+                    };
+                    let sh = Shared {
+                        cfg: &c,
+                        mode: ActionMode::Steer,
+                        autoreset: auto,
+                        tracker: None,
+                    };
+                    let mut a = Scratch::new();
+                    for k in 0..BLOCK {
+                        a.x0[k] = u(-120.0, 120.0);
+                        a.y0[k] = u(-1.0, 210.0);
+                        a.alpha0[k] = u(-std::f64::consts::PI, std::f64::consts::PI);
+                        a.beta0[k] = u(-1.7, 1.7);
+                        a.theta[k] = u(-std::f64::consts::FRAC_PI_6, std::f64::consts::FRAC_PI_6);
+                        a.phi_prev[k] = u(-3.0, 0.0);
+                        a.steps_prev[k] = (u(0.0, 70.0)) as u32;
+                        a.reset[k] = u(0.0, 1.0) < 0.1;
+                    }
+                    let mut b = Box::new(*a);
+                    vector_pass_any(&sh, &mut a, BLOCK - 3);
+                    vector_pass(&sh, &mut b, BLOCK - 3);
+                    let bits = |v: &[f64; BLOCK]| v.map(f64::to_bits);
+                    assert_eq!(bits(&a.x1), bits(&b.x1));
+                    assert_eq!(bits(&a.y1), bits(&b.y1));
+                    assert_eq!(bits(&a.alpha1), bits(&b.alpha1));
+                    assert_eq!(bits(&a.beta1), bits(&b.beta1));
+                    assert_eq!(bits(&a.phi1), bits(&b.phi1));
+                    assert_eq!(bits(&a.reward), bits(&b.reward));
+                    for d in 0..OBS_DIM {
+                        assert_eq!(a.obs1[d].map(f32::to_bits), b.obs1[d].map(f32::to_bits));
+                    }
+                    assert_eq!(a.code, b.code);
+                    assert_eq!(a.special, b.special);
+                    // And each lane is the scalar step.
+                    for k in 0..BLOCK - 3 {
+                        let want = crate::dynamics::step(model, &c.params, &a.start(k), a.theta[k]);
+                        assert_eq!(a.end(k), want);
+                    }
+                    assert!(a.code.iter().any(|&o| o != 0), "no ending to compare");
+                }
+            }
         }
     }
 
