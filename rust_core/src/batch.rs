@@ -28,8 +28,9 @@ use rand_core::SeedableRng;
 use crate::dynamics::{step_in_range, Model, State};
 use crate::error::{Error, Result};
 use crate::task::{
-    action_to_deg, check_tracker, controls, judge, observe, potential, sample_state, start_of_step,
-    terminal_bonus, ActionMode, Outcome, SetpointTracker, TaskConfig, MAX_ANGLE_DEG, OBS_DIM,
+    action_to_deg, check_tracker, controls, judge, observe, potential, reward, sample_state,
+    start_of_step, terminal_bonus, ActionMode, Outcome, SetpointTracker, TaskConfig, MAX_ANGLE_DEG,
+    OBS_DIM,
 };
 
 /// Batches at least this large are stepped on several threads by default.
@@ -273,14 +274,14 @@ struct Scratch {
     phi1: [f64; BLOCK],
     obs1: [[f32; BLOCK]; OBS_DIM],
     reward: [f64; BLOCK],
-    code: [u8; BLOCK],
+    code: [u32; BLOCK],
     /// What the vectorised pass overwrites and the fix-up needs.
     phi_prev: [f64; BLOCK],
     steps_prev: [u32; BLOCK],
-    /// NextStep: the env ended in the previous step and is reset in this one.
-    reset: [bool; BLOCK],
-    /// The vectorised pass got this env wrong; `commit` redoes it.
-    special: [bool; BLOCK],
+    /// NextStep: the env ended in the previous step and is reset in this one (0 or 1).
+    reset: [u32; BLOCK],
+    /// The vectorised pass got this env wrong; `commit` redoes it (0 or 1).
+    special: [u32; BLOCK],
 }
 
 impl Scratch {
@@ -301,8 +302,8 @@ impl Scratch {
             code: [0; BLOCK],
             phi_prev: [0.0; BLOCK],
             steps_prev: [0; BLOCK],
-            reset: [false; BLOCK],
-            special: [false; BLOCK],
+            reset: [0; BLOCK],
+            special: [0; BLOCK],
         })
     }
     fn start(&self, k: usize) -> State {
@@ -320,27 +321,6 @@ impl Scratch {
             alpha: self.alpha1[k],
             beta: self.beta1[k],
         }
-    }
-}
-
-/// `terminal_bonus` as selects, which vectorise (a `match` becomes a table lookup).
-#[inline(always)]
-fn bonus(o: Outcome) -> f64 {
-    use crate::task::reward;
-    let b = if o == Outcome::Jackknifed {
-        reward::JACKKNIFED
-    } else {
-        0.0
-    };
-    let b = if o == Outcome::OutOfBounds {
-        reward::OUT_OF_BOUNDS
-    } else {
-        b
-    };
-    if o == Outcome::Truncated {
-        reward::TRUNCATED
-    } else {
-        b
     }
 }
 
@@ -386,8 +366,12 @@ fn vector_pass_model<const SMALL_ASIN: bool>(
     sc: &mut Scratch,
     m: usize,
 ) {
-    let cfg = sh.cfg;
+    // Copies, so the compiler knows the stores below do not change them (a `&TaskConfig`
+    // inside a struct gives no such guarantee, and its fields would be reloaded per env).
+    let cfg = &sh.cfg.clone();
     let p = cfg.params;
+    let (jackknife_deg, x_limit, y_max, max_steps) =
+        (cfg.jackknife_deg, cfg.x_limit, cfg.y_max, cfg.max_steps);
     let same_step = sh.autoreset == Autoreset::SameStep;
     for k in 0..m.min(BLOCK) {
         let n = step_in_range::<SMALL_ASIN>(model, &p, &sc.start(k), sc.theta[k]);
@@ -401,26 +385,38 @@ fn vector_pass_model<const SMALL_ASIN: bool>(
             col[k] = o;
         }
     }
+    // Judging in a loop of its own: fused with the one above, neither vectorises.
     for k in 0..m.min(BLOCK) {
         let n = sc.end(k);
         let phi1 = sc.phi1[k];
         // `judge` without the crossing, then the step limit.
         let crossed = n.y <= 0.0;
-        let jackknifed = n.beta.abs().to_degrees() > cfg.jackknife_deg;
-        let out_of_bounds = (n.x.abs() > cfg.x_limit) | (n.y > cfg.y_max);
+        let jackknifed = n.beta.abs().to_degrees() > jackknife_deg;
+        let out_of_bounds = (n.x.abs() > x_limit) | (n.y > y_max);
         let count = sc.steps_prev[k] + 1;
-        let o = if jackknifed {
-            Outcome::Jackknifed
+        let limit = count >= max_steps;
+        // The outcome code and its bonus as selects (a `match` on an enum would be a table).
+        let code: u32 = if jackknifed {
+            Outcome::Jackknifed as u32
         } else if out_of_bounds {
-            Outcome::OutOfBounds
-        } else if count >= cfg.max_steps {
-            Outcome::Truncated
+            Outcome::OutOfBounds as u32
+        } else if limit {
+            Outcome::Truncated as u32
         } else {
-            Outcome::Running
+            Outcome::Running as u32
         };
-        sc.code[k] = o as u8;
-        sc.reward[k] = phi1 - sc.phi_prev[k] + bonus(o);
-        sc.special[k] = sc.reset[k] | crossed | (same_step & (o != Outcome::Running));
+        let bonus = if jackknifed {
+            reward::JACKKNIFED
+        } else if out_of_bounds {
+            reward::OUT_OF_BOUNDS
+        } else if limit {
+            reward::TRUNCATED
+        } else {
+            0.0
+        };
+        sc.code[k] = code;
+        sc.reward[k] = phi1 - sc.phi_prev[k] + bonus;
+        sc.special[k] = sc.reset[k] | crossed as u32 | (same_step & (code != 0)) as u32;
     }
 }
 
@@ -469,7 +465,7 @@ impl Shared<'_> {
             sc.theta[k] = theta;
             sc.phi_prev[k] = l.phi[j];
             sc.steps_prev[k] = l.steps[j];
-            sc.reset[k] = reset;
+            sc.reset[k] = reset as u32;
         }
     }
 
@@ -479,8 +475,8 @@ impl Shared<'_> {
     fn commit(&self, l: &mut Lanes<'_>, start: usize, m: usize, sc: &Scratch) {
         for k in 0..m {
             let j = start + k;
-            if !sc.special[k] {
-                let code = sc.code[k];
+            if sc.special[k] == 0 {
+                let code = sc.code[k] as u8;
                 l.x[j] = sc.x1[k];
                 l.y[j] = sc.y1[k];
                 l.alpha[j] = sc.alpha1[k];
@@ -499,7 +495,7 @@ impl Shared<'_> {
                 l.out.outcomes[j] = code;
                 continue;
             }
-            let (state, reward, code) = if sc.reset[k] {
+            let (state, reward, code) = if sc.reset[k] != 0 {
                 // Ended in the previous step: reset now, ignore the action.
                 let s = sample_state(&mut l.rng[j], &self.cfg.reset);
                 l.steps[j] = 0;
@@ -1188,7 +1184,7 @@ mod tests {
                         a.theta[k] = u(-std::f64::consts::FRAC_PI_6, std::f64::consts::FRAC_PI_6);
                         a.phi_prev[k] = u(-3.0, 0.0);
                         a.steps_prev[k] = (u(0.0, 70.0)) as u32;
-                        a.reset[k] = u(0.0, 1.0) < 0.1;
+                        a.reset[k] = (u(0.0, 1.0) < 0.1) as u32;
                     }
                     let mut b = Box::new(*a);
                     vector_pass_any(&sh, &mut a, BLOCK - 3);
@@ -1211,6 +1207,7 @@ mod tests {
                         assert_eq!(a.end(k), want);
                     }
                     assert!(a.code.iter().any(|&o| o != 0), "no ending to compare");
+                    assert!(a.special.iter().any(|&o| o != 0), "nothing special");
                 }
             }
         }
