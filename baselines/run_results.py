@@ -6,6 +6,7 @@ baseline on the same suites, and writes ``baselines/results/RESULTS.md``, ``resu
     python baselines/run_results.py                     # everything in baselines/configs
     python baselines/run_results.py --configs ppo_setpoint_paper --seeds 0 1 2
     python baselines/run_results.py --timesteps 50000   # a quick look (not for RESULTS.md)
+    python baselines/run_results.py --reuse --reevaluate  # same agents, current simulator
 
 Every number in RESULTS.md comes from this script and the committed configs.
 """
@@ -127,7 +128,15 @@ def main(argv: list[str] | None = None) -> int:
         help="keep the trained runs of <out>/results.json; redo only the baselines, the\n"
         "comparisons and the report",
     )
+    p.add_argument(
+        "--reevaluate",
+        action="store_true",
+        help="with --reuse: evaluate every kept run's saved model again with the current core\n"
+        "(after a change to the simulation's numerics); training is not redone",
+    )
     args = p.parse_args(argv)
+    if args.reevaluate and not args.reuse:
+        p.error("--reevaluate needs --reuse")
 
     names = args.configs or sorted(c.stem for c in (HERE / "configs").glob("*.toml"))
     out = Path(args.out)
@@ -138,6 +147,18 @@ def main(argv: list[str] | None = None) -> int:
     if previous is not None:
         runs = previous["runs"]
         names = []
+        if args.reevaluate:
+            for r in runs:
+                if not Path(r["model"]).is_file():
+                    p.error(f"--reevaluate: the model of {r['config']} seed {r['seed']} is "
+                            f"missing ({r['model']}); train again instead")  # fmt: skip
+            for r in runs:
+                policy = load_sb3(r["model"], r["algo"], r["mode"])
+                policy.name = r["config"]
+                r["metrics"] = _evaluate(policy, r["dynamics"])
+                print(f"== {r['config']} seed {r['seed']}: "
+                      + ", ".join(f"{k} {_fmt_rate(m)}" for k, m in r["metrics"].items()),
+                      flush=True)  # fmt: skip
     for name in names:
         cfg = load_config(HERE / "configs" / f"{name}.toml")
         for seed in args.seeds:
@@ -179,10 +200,14 @@ def main(argv: list[str] | None = None) -> int:
             shipped[dyn] = {"config": best["config"], "seed": best["seed"], "path": str(dest)}
 
     comparisons = {dyn: _compare_shipped(Path(v["path"]), dyn) for dyn, v in shipped.items()}
+    # When the kept agents were last evaluated: "trained" (by the run that trained them) or
+    # "reevaluated" (by --reevaluate, with a later core).
+    evaluated = "reevaluated" if args.reevaluate else (
+        previous.get("agents_evaluated", "trained") if previous else "trained")  # fmt: skip
     _plot(runs, out / "learning_curves.png")
     (out / "results.json").write_text(json.dumps({
         "machine": machine(), "suites": SUITES, "runs": runs, "shipped": shipped,
-        "train_wall_s": train_wall, "comparisons": comparisons,
+        "train_wall_s": train_wall, "comparisons": comparisons, "agents_evaluated": evaluated,
         "baselines": {f"{k[0]} ({k[1]})": v for k, v in baselines.items()},
     }, indent=1, default=str))  # fmt: skip
     lines = [
@@ -191,7 +216,15 @@ def main(argv: list[str] | None = None) -> int:
         f"Machine: {machine()}. Wall time of the training and evaluation runs: "
         f"{train_wall:.0f} s. Produced by `python baselines/run_results.py` (then "
         "`--reuse` to refresh the baselines and comparisons) from the configs in "
-        "`baselines/configs/`.",
+        "`baselines/configs/`."
+        + (
+            " The agents' evaluations were redone with the current simulator "
+            "(`--reuse --reevaluate`, after the switch to `detmath` trigonometry); their "
+            "training, and so the learning curves, ran on the earlier one, whose steps differ "
+            "from the current ones by about one ulp."
+            if evaluated == "reevaluated"
+            else ""
+        ),
         "",
         "Suites (the same cases for every policy): "
         + "; ".join(
