@@ -13,6 +13,8 @@ import numpy.typing as npt
 __version__: str
 OBS_DIM: int
 MAX_ANGLE_DEG: float
+#: The build of the batch kernel this CPU runs: "avx2" (4 lanes) or "baseline" (SSE2 on x86-64).
+BATCH_KERNEL: str
 
 State = tuple[float, float, float, float]
 

@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from truck_env import _core
+
 SIZES = (1, 16, 256, 4096)
 MODES = ("steer", "setpoint")
 
@@ -160,6 +162,7 @@ def machine() -> dict[str, Any]:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "platform": platform.platform(),
+        "batch_kernel": _core.BATCH_KERNEL,
     }
 
 
@@ -333,7 +336,8 @@ def _fmt(x: float) -> str:
 def report(r: dict[str, Any]) -> str:
     m = r["machine"]
     lines = [
-        f"machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}"
+        f"machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}; "
+        f"batch kernel {m.get('batch_kernel', '?')}"
         f"{' (quick)' if r['quick'] else ''}; medians of {r['repeats']} repeats",
         "",
         "(a) single env, steps/s",

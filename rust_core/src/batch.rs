@@ -324,6 +324,19 @@ impl Scratch {
     }
 }
 
+/// Which build of the vectorised pass this CPU runs: `"avx2"` (4 lanes) or `"baseline"` (the
+/// target's baseline: SSE2, 2 lanes, on x86-64). The results are the same bits either way; the
+/// bench prints it beside its figures.
+pub fn kernel_isa() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return "avx2";
+        }
+    }
+    "baseline"
+}
+
 /// The vectorised pass over a block's `m` envs: every env's step (exactly `dynamics::step`,
 /// see `step_in_range`), judged as if the rear had not crossed the dock line, with its
 /// potential, observation, reward and outcome code, into `sc`. It marks in `sc.special` the
@@ -333,7 +346,7 @@ impl Scratch {
 fn vector_pass(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if kernel_isa() == "avx2" {
             // SAFETY: the CPU supports AVX2, checked just above.
             unsafe { vector_pass_avx2(sh, sc, m) };
             return;

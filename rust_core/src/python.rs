@@ -323,6 +323,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEpisode>()?;
     m.add("OBS_DIM", OBS_DIM)?;
     m.add("MAX_ANGLE_DEG", crate::task::MAX_ANGLE_DEG)?;
+    m.add("BATCH_KERNEL", crate::batch::kernel_isa())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     crate::python_batch::register(m)?;
     crate::python_fuzzy::register(m)?;

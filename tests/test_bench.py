@@ -1,0 +1,76 @@
+"""`truck-env bench`: its numpy baseline does the same work as the env, and its report holds
+what the README quotes. No speed is asserted here (speed is read from the bench's figures)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from truck_env import _core, bench
+from truck_env.fuzzy import FuzzyController
+from truck_env.vector import TruckTrailerVectorEnv
+
+
+def _state_of(env: bench.NumpyTruckVectorEnv) -> np.ndarray:
+    return np.stack([env.x, env.y, np.degrees(env.alpha), np.degrees(env.beta)], axis=1)
+
+
+def test_numpy_baseline_steps_the_same_dynamics_as_the_core():
+    n = 64
+    ref = bench.NumpyTruckVectorEnv(n, "steer")
+    ref.reset(seed=3)
+    env = TruckTrailerVectorEnv(n)
+    env.reset(seed=0, options={"state": _state_of(ref)})
+    rng = np.random.default_rng(0)
+    live = np.ones(n, dtype=bool)
+    compared = 0
+    for _ in range(60):
+        a = rng.uniform(-1.2, 1.2, size=(n, 1))
+        obs_r, rew_r, term_r, trunc_r, _ = ref.step(a)
+        obs, rew, term, trunc, info = env.step(a)
+        # Until an env first ends (the two reset from different RNGs), they agree.
+        live &= ~(term | trunc | term_r | trunc_r)
+        if not live.any():
+            break
+        got = np.stack([info["x"], info["y"], info["alpha"], info["beta"]], axis=1)
+        np.testing.assert_allclose(got[live], _state_of(ref)[live], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(rew[live], rew_r[live], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(obs[live], obs_r[live], rtol=0, atol=1e-6)
+        compared += int(live.sum())
+    assert compared > 30 * n // 2, compared
+
+
+def test_numpy_baseline_flc_c_is_table_3_up_to_its_sampled_centroid():
+    ref = bench.NumpyTruckVectorEnv(1, "setpoint")
+    gamma = np.linspace(-70, 70, 281)
+    want = FuzzyController.default("flc_c").infer(gamma=gamma).reshape(-1)
+    got = ref._flc_c(gamma)
+    # 121 samples over [-30, 30]: a 0.5-degree grid.
+    assert np.max(np.abs(got - want)) < 0.5
+
+
+def test_quick_run_reports_the_machine_the_kernel_and_every_target():
+    r = bench.run(quick=True, sizes=(1, 16), modes=("steer",))
+    assert r["machine"]["batch_kernel"] == _core.BATCH_KERNEL
+    assert _core.BATCH_KERNEL in ("avx2", "baseline")
+    assert r["machine"]["cores"] >= 1
+    for key in ("truck gym.make", "truck unwrapped", "cartpole gym.make", "cartpole unwrapped"):
+        assert r["single"][key] > 0
+    for n in ("1", "16"):
+        assert set(r["vector"][n]) == {"truck steer", "numpy steer", "cartpole vector"}
+        assert all(v > 0 for v in r["vector"][n].values())
+    assert set(r["fuzzy"]) == {"fuzzy steer", "fuzzy setpoint", "fuzzy hitch"}
+    targets = {t["target"]: t for t in r["targets"]}
+    assert len(targets) == 5
+    # Sizes that were not run give no ratio, and so no pass.
+    t4096 = targets["steer N=4096 vs numpy"]
+    assert math.isnan(t4096["ratio"]) and t4096["met"] is False
+    t16 = targets["steer N=16 vs numpy"]
+    assert t16["ratio"] == pytest.approx(
+        r["vector"]["16"]["truck steer"] / r["vector"]["16"]["numpy steer"]
+    )
+    text = bench.report(r)
+    assert f"batch kernel {_core.BATCH_KERNEL}" in text
+    assert "steer N=16 vs numpy" in text
+    json.dumps(r)  # the --json output is plain JSON
