@@ -285,8 +285,9 @@ struct Scratch {
 }
 
 impl Scratch {
-    fn new() -> Box<Self> {
-        Box::new(Scratch {
+    /// On the stack (about 8 KB): a step allocates nothing.
+    fn new() -> Self {
+        Scratch {
             x0: [0.0; BLOCK],
             y0: [0.0; BLOCK],
             alpha0: [0.0; BLOCK],
@@ -304,7 +305,7 @@ impl Scratch {
             steps_prev: [0; BLOCK],
             reset: [0; BLOCK],
             special: [0; BLOCK],
-        })
+        }
     }
     fn start(&self, k: usize) -> State {
         State {
@@ -1199,7 +1200,7 @@ mod tests {
                         a.steps_prev[k] = (u(0.0, 70.0)) as u32;
                         a.reset[k] = (u(0.0, 1.0) < 0.1) as u32;
                     }
-                    let mut b = Box::new(*a);
+                    let mut b = a;
                     vector_pass_any(&sh, &mut a, BLOCK - 3);
                     vector_pass(&sh, &mut b, BLOCK - 3);
                     let bits = |v: &[f64; BLOCK]| v.map(f64::to_bits);
