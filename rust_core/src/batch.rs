@@ -275,12 +275,12 @@ struct Scratch {
     obs1: [[f32; BLOCK]; OBS_DIM],
     reward: [f64; BLOCK],
     code: [u32; BLOCK],
-    /// What the vectorised pass overwrites and the fix-up needs.
+    /// What the vectorised pass overwrites and `redo` needs.
     phi_prev: [f64; BLOCK],
     steps_prev: [u32; BLOCK],
     /// NextStep: the env ended in the previous step and is reset in this one (0 or 1).
     reset: [u32; BLOCK],
-    /// The vectorised pass got this env wrong; `commit` redoes it (0 or 1).
+    /// The vectorised pass got this env wrong; `commit` has `redo` step it (0 or 1).
     special: [u32; BLOCK],
 }
 
@@ -484,84 +484,78 @@ impl Shared<'_> {
     }
 
     /// The scalar pass after the vectorised one: writes its results to the lanes and outputs,
-    /// and redoes the envs it marked, exactly as `Episode::step` and `Episode::reset_random`
-    /// would.
+    /// and redoes the envs it marked (see `redo`).
     fn commit(&self, l: &mut Lanes<'_>, start: usize, m: usize, sc: &Scratch) {
         for k in 0..m {
             let j = start + k;
-            if sc.special[k] == 0 {
-                let code = sc.code[k] as u8;
-                l.x[j] = sc.x1[k];
-                l.y[j] = sc.y1[k];
-                l.alpha[j] = sc.alpha1[k];
-                l.beta[j] = sc.beta1[k];
+            let (state, reward, code, obs) = if sc.special[k] == 0 {
+                let code = Outcome::ALL[sc.code[k] as usize];
                 l.phi[j] = sc.phi1[k];
                 l.steps[j] = sc.steps_prev[k] + 1;
-                l.outcome[j] = Outcome::ALL[code as usize];
-                for d in 0..OBS_DIM {
-                    l.out.obs[j * OBS_DIM + d] = sc.obs1[d][k];
-                }
-                l.out.rewards[j] = sc.reward[k];
-                // Ordinary steps end only by jackknife, leaving the workspace or the limit.
-                l.out.terminated[j] =
-                    code == Outcome::Jackknifed as u8 || code == Outcome::OutOfBounds as u8;
-                l.out.truncated[j] = code == Outcome::Truncated as u8;
-                l.out.outcomes[j] = code;
-                continue;
-            }
-            let (state, reward, code) = if sc.reset[k] != 0 {
-                // Ended in the previous step: reset now, ignore the action.
-                let s = sample_state(&mut l.rng[j], &self.cfg.reset);
-                l.steps[j] = 0;
-                l.outcome[j] = Outcome::Running;
-                l.phi[j] = potential(&s);
-                (s, 0.0, Outcome::Running)
+                l.outcome[j] = code;
+                let obs = std::array::from_fn(|d| sc.obs1[d][k]);
+                (sc.end(k), sc.reward[k], code, obs)
             } else {
-                let ended = sc.end(k);
-                let crossed = ended.y <= 0.0;
-                let (next, mut outcome) = judge(self.cfg, &sc.start(k), ended);
-                let steps = sc.steps_prev[k] + 1;
-                if outcome == Outcome::Running && steps >= self.cfg.max_steps {
-                    outcome = Outcome::Truncated;
-                }
-                let phi_next = if crossed {
-                    potential(&next)
-                } else {
-                    sc.phi1[k]
-                };
-                let reward = phi_next - sc.phi_prev[k] + terminal_bonus(outcome);
-                if self.autoreset == Autoreset::SameStep && outcome.is_done() {
-                    if let Some(fo) = l.out.final_obs.as_deref_mut() {
-                        fo[j * OBS_DIM..(j + 1) * OBS_DIM]
-                            .copy_from_slice(&observe(self.cfg, &next));
-                    }
-                    if let Some(fs) = l.out.final_state_deg.as_deref_mut() {
-                        fs[j * 4..j * 4 + 4].copy_from_slice(&next.to_degrees());
-                    }
-                    if let Some(fsn) = l.out.final_steps.as_deref_mut() {
-                        fsn[j] = steps as i64;
-                    }
-                    let s = sample_state(&mut l.rng[j], &self.cfg.reset);
-                    l.steps[j] = 0;
-                    l.outcome[j] = Outcome::Running;
-                    l.phi[j] = potential(&s);
-                    (s, reward, outcome)
-                } else {
-                    l.steps[j] = steps;
-                    l.outcome[j] = outcome;
-                    l.phi[j] = phi_next;
-                    (next, reward, outcome)
-                }
+                let (state, reward, code) = self.redo(l, j, k, sc);
+                (state, reward, code, observe(self.cfg, &state))
             };
             l.x[j] = state.x;
             l.y[j] = state.y;
             l.alpha[j] = state.alpha;
             l.beta[j] = state.beta;
-            l.out.obs[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&observe(self.cfg, &state));
+            l.out.obs[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&obs);
             l.out.rewards[j] = reward;
             l.out.terminated[j] = code.is_terminal();
             l.out.truncated[j] = code == Outcome::Truncated;
             l.out.outcomes[j] = code as u8;
+        }
+    }
+
+    /// Env `j` (block slot `k`), which the vectorised pass got wrong, stepped exactly as
+    /// `Episode::step` and `Episode::reset_random` would: its episode's bookkeeping and the
+    /// `final_*` outputs are updated here; returns the state kept, the reward and the outcome.
+    fn redo(&self, l: &mut Lanes<'_>, j: usize, k: usize, sc: &Scratch) -> (State, f64, Outcome) {
+        if sc.reset[k] != 0 {
+            // Ended in the previous step: reset now, ignore the action.
+            let s = sample_state(&mut l.rng[j], &self.cfg.reset);
+            l.steps[j] = 0;
+            l.outcome[j] = Outcome::Running;
+            l.phi[j] = potential(&s);
+            return (s, 0.0, Outcome::Running);
+        }
+        let ended = sc.end(k);
+        let crossed = ended.y <= 0.0;
+        let (next, mut outcome) = judge(self.cfg, &sc.start(k), ended);
+        let steps = sc.steps_prev[k] + 1;
+        if outcome == Outcome::Running && steps >= self.cfg.max_steps {
+            outcome = Outcome::Truncated;
+        }
+        let phi_next = if crossed {
+            potential(&next)
+        } else {
+            sc.phi1[k]
+        };
+        let reward = phi_next - sc.phi_prev[k] + terminal_bonus(outcome);
+        if self.autoreset == Autoreset::SameStep && outcome.is_done() {
+            if let Some(fo) = l.out.final_obs.as_deref_mut() {
+                fo[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&observe(self.cfg, &next));
+            }
+            if let Some(fs) = l.out.final_state_deg.as_deref_mut() {
+                fs[j * 4..j * 4 + 4].copy_from_slice(&next.to_degrees());
+            }
+            if let Some(fsn) = l.out.final_steps.as_deref_mut() {
+                fsn[j] = steps as i64;
+            }
+            let s = sample_state(&mut l.rng[j], &self.cfg.reset);
+            l.steps[j] = 0;
+            l.outcome[j] = Outcome::Running;
+            l.phi[j] = potential(&s);
+            (s, reward, outcome)
+        } else {
+            l.steps[j] = steps;
+            l.outcome[j] = outcome;
+            l.phi[j] = phi_next;
+            (next, reward, outcome)
         }
     }
 
