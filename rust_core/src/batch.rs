@@ -248,6 +248,8 @@ struct Shared<'a> {
     mode: ActionMode,
     autoreset: Autoreset,
     tracker: Option<&'a dyn SetpointTracker>,
+    /// `cfg.params.small_asin()`, decided once per step.
+    small_asin: bool,
 }
 
 /// Envs stepped together: one scalar pass for the controls, one vectorised pass that does the
@@ -329,13 +331,23 @@ impl Scratch {
 /// target's baseline: SSE2, 2 lanes, on x86-64). The results are the same bits either way; the
 /// bench prints it beside its figures.
 pub fn kernel_isa() -> &'static str {
+    if has_avx2() {
+        "avx2"
+    } else {
+        "baseline"
+    }
+}
+
+/// Whether the CPU runs the AVX2 build (std caches the detection).
+fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return "avx2";
-        }
+        std::arch::is_x86_feature_detected!("avx2")
     }
-    "baseline"
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// The vectorised pass over a block's `m` envs: every env's step (exactly `dynamics::step`,
@@ -347,7 +359,7 @@ pub fn kernel_isa() -> &'static str {
 fn vector_pass(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
     #[cfg(target_arch = "x86_64")]
     {
-        if kernel_isa() == "avx2" {
+        if has_avx2() {
             // SAFETY: the CPU supports AVX2, checked just above.
             unsafe { vector_pass_avx2(sh, sc, m) };
             return;
@@ -365,7 +377,7 @@ unsafe fn vector_pass_avx2(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
 #[inline(always)]
 fn vector_pass_any(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
     // One loop per model and arcsine range, so both are constants inside it.
-    match (sh.cfg.model, sh.cfg.params.small_asin()) {
+    match (sh.cfg.model, sh.small_asin) {
         (Model::Paper, true) => vector_pass_model::<true>(Model::Paper, sh, sc, m),
         (Model::Paper, false) => vector_pass_model::<false>(Model::Paper, sh, sc, m),
         (Model::Kinematic, true) => vector_pass_model::<true>(Model::Kinematic, sh, sc, m),
@@ -878,6 +890,7 @@ impl Batch {
             mode: self.mode,
             autoreset: self.autoreset,
             tracker: self.tracker.as_deref(),
+            small_asin: self.cfg.params.small_asin(),
         };
         let mut lanes = Lanes {
             x: &mut self.x,
@@ -1182,6 +1195,7 @@ mod tests {
                         mode: ActionMode::Steer,
                         autoreset: auto,
                         tracker: None,
+                        small_asin: c.params.small_asin(),
                     };
                     let mut a = Scratch::new();
                     for k in 0..BLOCK {
