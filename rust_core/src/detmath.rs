@@ -107,16 +107,6 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
 }
 
-#[inline(always)]
-pub fn sin(x: f64) -> f64 {
-    sin_cos(x).0
-}
-
-#[inline(always)]
-pub fn cos(x: f64) -> f64 {
-    sin_cos(x).1
-}
-
 // fdlibm __ieee754_asin.
 const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2; // fdlibm's pio2_hi, the same double
 const PIO2_LO: f64 = 6.123_233_995_736_766_035_87e-17;
