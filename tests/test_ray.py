@@ -66,7 +66,9 @@ def test_rllib_ppo_iteration_setpoint(ray_local, tmp_path):
     a = p.act(obs)
     assert a.shape == (7, 1) and np.all(np.abs(a) <= 1.0)
     np.testing.assert_array_equal(a, p.act(obs))
-    np.testing.assert_array_equal(a[2:3], p.act(obs[2:3]))
+    # A row alone and inside a batch of 7 may take different BLAS/SIMD paths (AVX-512 vs AVX2,
+    # blocking by batch size), so the same MLP agrees only to float32 rounding, not bit for bit.
+    np.testing.assert_allclose(a[2:3], p.act(obs[2:3]), rtol=1e-5, atol=1e-6)
 
 
 def test_rllib_config_files_load():
