@@ -456,7 +456,9 @@ BAD_BATCH_ACTIONS = [
     ("all inf", np.full((4, 1), np.inf), ValueError, r"must be finite"),
     ("too few rows", np.zeros((3, 1)), ValueError, r"actions must have shape \(4, 1\) or \(4,\)"),
     ("two columns", np.zeros((4, 2)), ValueError, r"actions must have shape \(4, 1\) or \(4,\)"),
-    ("scalar", 0.5, ValueError, r"actions must have shape"),
+    # A scalar is no batch (Gymnasium's SyncVectorEnv raises TypeError too).
+    ("scalar", 0.5, TypeError, r"actions must have shape \(4, 1\) or \(4,\), one per sub-env"),
+    ("0-d array", np.array(0.5), TypeError, r"one per sub-env, got the scalar"),
     ("str", np.array([["a"]] * 4), TypeError, r"actions must be a float array"),
 ]
 

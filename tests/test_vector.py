@@ -287,7 +287,9 @@ def test_render_env_0():
     vec.reset(seed=0)
     for _ in range(5):
         vec.step(np.zeros((2, 1)))
-    frame = vec.render()
+    frames = vec.render()  # one frame per sub-env (Gymnasium's VectorEnv.render)
+    assert isinstance(frames, tuple) and len(frames) == 2
+    frame = frames[0]
     single = TruckTrailerEnv(render_mode="rgb_array")
     single.reset(seed=0)
     for _ in range(5):

@@ -7,7 +7,7 @@ specification.
 from gymnasium.envs.registration import register, registry
 
 from truck_env._core import __version__ as _core_version
-from truck_env.env import Params, TruckTrailerEnv
+from truck_env.env import DEFAULT_MAX_EPISODE_STEPS, Params, TruckTrailerEnv
 from truck_env.vector import TruckTrailerVectorEnv
 
 __version__ = _core_version
@@ -18,6 +18,7 @@ if ENV_ID not in registry:
         id=ENV_ID,
         entry_point="truck_env.env:TruckTrailerEnv",
         vector_entry_point="truck_env.vector:TruckTrailerVectorEnv",
+        max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
     )
 
 __all__ = [

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -10,6 +12,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
 
 from truck_env import _core
 
@@ -18,6 +21,7 @@ DYNAMICS = ("paper", "kinematic")
 TOLERANCES = {"standard": (3.0, 10.0), "strict": (0.5, 2.0)}
 MAX_ANGLE_DEG = float(_core.MAX_ANGLE_DEG)
 OBS_BOUND = 2.0
+DEFAULT_MAX_EPISODE_STEPS = _core.TaskConfig().max_episode_steps
 
 
 @dataclass(frozen=True)
@@ -68,16 +72,19 @@ def make_config(
     tolerance: str = "standard",
     tol_x: float | None = None,
     tol_alpha: float | None = None,
-    max_episode_steps: int = 1000,
+    max_episode_steps: int | None = None,
     y_max: float = 300.0,
 ) -> _core.TaskConfig:
-    """Validates the task arguments and builds the core's configuration."""
+    """Validates the task arguments and builds the core's configuration
+    (``max_episode_steps=None``: the default limit, 1000)."""
     _choice("dynamics", dynamics, DYNAMICS)
     _choice("tolerance", tolerance, tuple(TOLERANCES))
     p = _params(params)
     tx, ta = TOLERANCES[tolerance]
     tx = tx if tol_x is None else _number("tol_x", tol_x)
     ta = ta if tol_alpha is None else _number("tol_alpha", tol_alpha)
+    if max_episode_steps is None:
+        max_episode_steps = DEFAULT_MAX_EPISODE_STEPS
     if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int | np.integer):
         raise TypeError(
             f"max_episode_steps must be an integer, got {type(max_episode_steps).__name__}"
@@ -102,7 +109,7 @@ def task_kwargs(
     tolerance: str,
     tol_x: float | None,
     tol_alpha: float | None,
-    max_episode_steps: int,
+    max_episode_steps: int | None,
     y_max: float,
     flc_c: Any,
 ) -> dict[str, Any]:
@@ -251,10 +258,15 @@ class TruckTrailerEnv(gym.Env):
       (defaults 1, 2, 8; ``0 < v <= cab_length``).
     - ``tolerance``: ``"standard"`` (3, 10 degrees) or ``"strict"`` (0.5, 2 degrees);
       ``tol_x`` and ``tol_alpha`` override it.
-    - ``max_episode_steps``: the env's own step limit (1000), reported as outcome
-      ``truncated``. (``gymnasium.make(..., max_episode_steps=N)`` is Gymnasium's own argument:
-      it adds a ``TimeLimit`` wrapper that truncates at N but cannot set ``info["outcome"]``;
-      construct ``TruckTrailerEnv(max_episode_steps=N)`` to change the env's own limit.)
+    - ``max_episode_steps``: the step limit, reported as outcome ``truncated`` with
+      ``is_success`` False. ``None`` (the default): 1000, the registered
+      ``spec.max_episode_steps``. However the limit is set, it means one thing: with
+      ``gymnasium.make(ID, max_episode_steps=N)``, ``make_vec(..., max_episode_steps=N)`` in any
+      vectorization mode, or a ``gymnasium.wrappers.TimeLimit(env, N)`` put on by hand, the env
+      adopts N at ``reset()`` (the smallest N when several TimeLimits wrap it, and never more
+      than an explicit ``max_episode_steps`` of its own), so the step at which the TimeLimit
+      truncates is the env's own ``truncated`` ending. ``env.spec.max_episode_steps`` is the
+      limit in force.
     - ``y_max``: top of the workspace (300).
     - ``render_mode``: ``None``, ``"rgb_array"`` (headless, numpy) or ``"human"`` (pygame-ce,
       the ``render`` extra).
@@ -280,13 +292,14 @@ class TruckTrailerEnv(gym.Env):
         tolerance: str = "standard",
         tol_x: float | None = None,
         tol_alpha: float | None = None,
-        max_episode_steps: int = 1000,
+        max_episode_steps: int | None = None,
         y_max: float = 300.0,
         render_mode: str | None = None,
         flc_c: Any = None,
     ):
         if render_mode is not None:
             _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
+        self._spec = None
         self._kwargs = task_kwargs(
             action_mode=action_mode,
             dynamics=dynamics,
@@ -307,11 +320,25 @@ class TruckTrailerEnv(gym.Env):
         self._core_seeded = False
         self._human = None
 
-    def _build(self) -> None:
+    def _build(self, limit: int | None = None) -> None:
         k = self._kwargs
-        self.config = config_from(k)
+        self.config = config_from(k if limit is None else dict(k, max_episode_steps=limit))
         self._core = _core.Episode(self.config, k["action_mode"], k["flc_c"])
         self._core.set_record_path(self.render_mode is not None)
+
+    def _follow_time_limit(self) -> None:
+        """Adopts the step limit of the ``TimeLimit`` wrappers around this env (see the
+        ``max_episode_steps`` argument), keeping the episode and the RNG as they are."""
+        outer = _time_limit_around(self)
+        own = self._kwargs["max_episode_steps"]
+        if outer is None:
+            limit = DEFAULT_MAX_EPISODE_STEPS if own is None else own
+        else:
+            limit = outer if own is None else min(own, outer)
+        if limit != self.config.max_episode_steps:
+            snapshot = self._core.snapshot()
+            self._build(limit)
+            self._core.restore(snapshot)
 
     @property
     def params(self) -> Params:
@@ -319,7 +346,22 @@ class TruckTrailerEnv(gym.Env):
 
     @property
     def max_episode_steps(self) -> int:
+        """The step limit in force (see the ``max_episode_steps`` argument)."""
         return self.config.max_episode_steps
+
+    @property
+    def spec(self):
+        """The ``EnvSpec`` that ``gymnasium.make`` set, its ``max_episode_steps`` the limit in
+        force when ``make`` left it unset (``max_episode_steps=-1``)."""
+        spec = self._spec
+        if spec is not None and spec.max_episode_steps is None:
+            spec = copy.copy(spec)
+            spec.max_episode_steps = self.config.max_episode_steps
+        return spec
+
+    @spec.setter
+    def spec(self, value) -> None:
+        self._spec = value
 
     def _info(self, outcome: str) -> dict[str, Any]:
         info: dict[str, Any] = state_info(self._core.state())
@@ -329,6 +371,7 @@ class TruckTrailerEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        self._follow_time_limit()
         if seed is not None or not self._core_seeded:
             self._core.seed(int(self.np_random.integers(0, 2**63)))
             self._core_seeded = True
@@ -393,17 +436,43 @@ class TruckTrailerEnv(gym.Env):
             "np_random_seed": getattr(self, "_np_random_seed", None),
             "core_seeded": self._core_seeded,
             "snapshot": self._core.snapshot(),
-            "spec": self.spec,
+            "spec": self._spec,
+            "max_episode_steps": self.config.max_episode_steps,
         }
 
     def __setstate__(self, state):
         kwargs = state["kwargs"]
         self.__init__(**kwargs)
+        if state["max_episode_steps"] != self.config.max_episode_steps:
+            self._build(state["max_episode_steps"])
         self._np_random = state["np_random"]
         self._np_random_seed = state["np_random_seed"]
         self._core_seeded = state["core_seeded"]
         self._core.restore(state["snapshot"])
-        self.spec = state["spec"]
+        self._spec = state["spec"]
+
+
+def _time_limit_around(env: gym.Env) -> int | None:
+    """The smallest ``max_episode_steps`` of the ``gymnasium.wrappers.TimeLimit`` wrappers of
+    ``env`` whose ``reset`` is on the call stack (None if there is none).
+
+    ``gymnasium.make(..., max_episode_steps=N)`` passes N to a TimeLimit, never to the env, and
+    a wrapper is invisible from inside the env it wraps; the reset that reaches the env through
+    the wrapper is the one place where both are in view."""
+    limits = []
+    frame = sys._getframe(2)
+    for _ in range(_STACK_DEPTH):
+        if frame is None:
+            break
+        if frame.f_code.co_name == "reset":
+            wrapper = frame.f_locals.get("self")
+            if isinstance(wrapper, TimeLimit) and wrapper.unwrapped is env:
+                limits.append(int(wrapper._max_episode_steps))
+        frame = frame.f_back
+    return min(limits) if limits else None
+
+
+_STACK_DEPTH = 64
 
 
 def parse_state(state: Any) -> tuple[float, float, float, float]:

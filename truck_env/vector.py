@@ -50,7 +50,11 @@ def _autoreset_mode(mode: Any) -> AutoresetMode:
         try:
             value = AutoresetMode(mode)
         except ValueError:
-            names = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
+            names = {
+                "next_step": AutoresetMode.NEXT_STEP,
+                "same_step": AutoresetMode.SAME_STEP,
+                "disabled": AutoresetMode.DISABLED,
+            }
             if mode not in names:
                 raise ValueError(
                     f"unknown autoreset_mode {mode!r}: allowed AutoresetMode.NEXT_STEP or "
@@ -58,7 +62,11 @@ def _autoreset_mode(mode: Any) -> AutoresetMode:
                 ) from None
             value = names[mode]
     if value == AutoresetMode.DISABLED:
-        raise ValueError("autoreset_mode DISABLED is not supported: use NEXT_STEP or SAME_STEP")
+        raise ValueError(
+            "autoreset_mode DISABLED is not supported by the native vector env: allowed "
+            "AutoresetMode.NEXT_STEP or AutoresetMode.SAME_STEP (for DISABLED, use "
+            'gymnasium.make_vec(..., vectorization_mode="sync"))'
+        )
     return value
 
 
@@ -108,6 +116,11 @@ class _Core:
         self.started = False
         self.all_true = _readonly(np.ones(n, dtype=np.bool_))
         self.running = _readonly(np.full(n, "running", dtype=object))
+        self.paths: _Paths | None = None
+
+    def track_paths(self) -> None:
+        """Keep every sub-env's path in its current episode, for rendering."""
+        self.paths = _Paths(self.n, self.same_step)
 
     def seed_all(self, seeds: Sequence[int]) -> None:
         self.batch.seed([core_seed(s) for s in seeds])
@@ -120,22 +133,50 @@ class _Core:
         steps = np.empty(n, dtype=np.int64)
         self.batch.reset(obs, state, steps, states=states)
         self.started = True
+        if self.paths is not None:
+            self.paths.reset(state)
         return obs, state, steps
 
     def step(self, actions: Any):
         """``(obs, rewards, terminated, truncated, codes, state, steps, n_done, final_obs,
         final_state, final_steps)``, all fresh arrays (``final_*`` None in NEXT_STEP)."""
-        try:
-            return self.batch.step_alloc(actions)
-        except TypeError:
-            pass  # not a contiguous float32/float64 array: convert, then step
+        out = self._step(actions)
+        if self.paths is not None:
+            self.paths.step(out[5], out[2] | out[3])
+        return out
+
+    def _step(self, actions: Any):
+        if isinstance(actions, np.ndarray) and actions.ndim > 0:
+            try:
+                return self.batch.step_alloc(actions)
+            except TypeError:
+                pass  # not a contiguous float32/float64 array: convert, then step
+        if np.ndim(actions) == 0:
+            raise TypeError(
+                f"actions must have shape ({self.n}, 1) or ({self.n},), one per sub-env, got "
+                f"the scalar {actions!r}"
+            )
         try:
             a = np.ascontiguousarray(actions, dtype=np.float64)
         except (TypeError, ValueError) as e:
             raise TypeError(f"actions must be a float array, got {actions!r}") from e
-        if a.ndim == 0:
-            raise ValueError(f"actions must have shape ({self.n}, 1) or ({self.n},), got ()")
         return self.batch.step_alloc(a)
+
+    def frame(self, i: int) -> np.ndarray:
+        """Sub-env ``i`` drawn as ``TruckTrailerEnv.render`` draws it (with its path in the
+        current episode when paths are tracked)."""
+        from truck_env.render import render_rgb
+
+        s = self.batch.states()[i]
+        path = self.paths.of(i) if self.paths is not None else np.zeros((0, 2))
+        return render_rgb(
+            tuple(float(v) for v in s),
+            Params(**self.kwargs["params"]),
+            path,
+            y_max=self.config.y_max,
+            x_limit=self.config.x_limit,
+            tol_x=self.config.tol_x,
+        )
 
     def outcome_names(self, codes: np.ndarray, n_done: int) -> np.ndarray:
         """The outcome names of a NEXT_STEP step as a fresh object array."""
@@ -144,6 +185,39 @@ class _Core:
             idx = np.flatnonzero(codes)
             out[idx] = _OUTCOME_OBJ[codes[idx]]
         return out
+
+
+class _Paths:
+    """Every sub-env's rear positions ``(x, y)`` in its current episode: one ``(N, 2)`` row
+    per step, and the row at which each sub-env's episode began (rows that no sub-env needs
+    any more are dropped)."""
+
+    def __init__(self, n: int, same_step: bool):
+        self.same_step = same_step
+        self.rows: list[np.ndarray] = []
+        self.start = np.zeros(n, dtype=np.int64)
+        self.pending = np.zeros(n, dtype=np.bool_)
+
+    def reset(self, state: np.ndarray) -> None:
+        self.rows = [state[:, :2].copy()]
+        self.start[:] = 0
+        self.pending[:] = False
+
+    def step(self, state: np.ndarray, done: np.ndarray) -> None:
+        self.rows.append(state[:, :2].copy())
+        here = len(self.rows) - 1
+        # SAME_STEP: an env that ended is already in its next episode; NEXT_STEP: an env that
+        # ended in the previous step was reset by this one.
+        self.start[done if self.same_step else self.pending] = here
+        if not self.same_step:
+            self.pending = done.copy()
+        first = int(self.start.min())
+        if first:
+            del self.rows[:first]
+            self.start -= first
+
+    def of(self, i: int) -> np.ndarray:
+        return np.array([r[i] for r in self.rows[self.start[i] :]], dtype=np.float64)
 
 
 class TruckTrailerVectorEnv(VectorEnv):
@@ -164,7 +238,11 @@ class TruckTrailerVectorEnv(VectorEnv):
     ```
 
     Arguments: ``num_envs``, ``autoreset_mode`` (``AutoresetMode.NEXT_STEP``, the default, or
-    ``AutoresetMode.SAME_STEP``; their string values are accepted too), then every argument of
+    ``AutoresetMode.SAME_STEP``; their string values are accepted too; ``AutoresetMode.DISABLED``
+    is refused with a ``ValueError`` at construction: the core resets an ended sub-env by itself,
+    and ``reset(options={"reset_mask": ...})`` is not supported; for DISABLED use
+    ``gymnasium.make_vec(..., vectorization_mode="sync", vector_kwargs={"autoreset_mode":
+    AutoresetMode.DISABLED})``), then every argument of
     ``TruckTrailerEnv`` (``action_mode``, ``dynamics``, ``params``, ``tolerance``, ``tol_x``,
     ``tol_alpha``, ``max_episode_steps``, ``y_max``, ``render_mode``, ``flc_c``).
 
@@ -206,8 +284,17 @@ class TruckTrailerVectorEnv(VectorEnv):
 
     ## Rendering
 
-    ``render_mode="rgb_array"``: ``render()`` returns the frame of sub-env 0 (with its path in
-    the current episode), as ``TruckTrailerEnv.render`` draws it.
+    ``render_mode="rgb_array"``: ``render()`` returns a tuple of ``num_envs`` frames, as
+    Gymnasium's ``VectorEnv.render`` contract says (so ``gymnasium.wrappers.vector.RecordVideo``
+    and ``HumanRendering`` work); frame ``i`` is sub-env ``i`` drawn as
+    ``TruckTrailerEnv.render`` draws it, with its path in the current episode.
+
+    ## Step limit
+
+    ``max_episode_steps`` (default 1000) is each sub-env's own limit, reported as outcome
+    ``truncated`` with ``is_success`` False, exactly as ``TruckTrailerEnv`` reports it, so
+    ``gymnasium.make_vec(ID, num_envs=N, max_episode_steps=M)`` gives the same episodes, outcomes
+    and infos in the ``vector_entry_point`` (this class), ``sync`` and ``async`` modes.
 
     ## Threads
 
@@ -233,7 +320,7 @@ class TruckTrailerVectorEnv(VectorEnv):
         tolerance: str = "standard",
         tol_x: float | None = None,
         tol_alpha: float | None = None,
-        max_episode_steps: int = 1000,
+        max_episode_steps: int | None = None,
         y_max: float = 300.0,
         render_mode: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
@@ -259,8 +346,8 @@ class TruckTrailerVectorEnv(VectorEnv):
         )
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self._path: list[tuple[float, float]] = []
-        self._pending0 = False
+        if render_mode is not None:
+            self._c.track_paths()
 
     @property
     def params(self) -> Params:
@@ -324,9 +411,6 @@ class TruckTrailerVectorEnv(VectorEnv):
             if "state" in options:
                 states = _parse_states(options["state"], c.n)
         obs, state, steps = c.reset(states)
-        self._pending0 = False
-        if self.render_mode is not None:
-            self._path = [(float(state[0, 0]), float(state[0, 1]))]
         return obs, self._infos(state, steps, c.running.copy())
 
     def step(self, actions):
@@ -345,8 +429,6 @@ class TruckTrailerVectorEnv(VectorEnv):
             if n_done:
                 infos["is_success"] = codes == _DOCKED
                 infos["_is_success"] = terminated | truncated
-        if self.render_mode is not None:
-            self._track_path(terminated | truncated, state)
         return obs, rewards, terminated, truncated, infos
 
     def _final(self, done, codes, final_obs_rows, final_state_rows, final_steps_rows) -> dict:
@@ -376,25 +458,13 @@ class TruckTrailerVectorEnv(VectorEnv):
             "_final_info": done.copy(),
         }
 
-    def _track_path(self, done: np.ndarray, state: np.ndarray) -> None:
-        here = (float(state[0, 0]), float(state[0, 1]))
-        if self._c.same_step:
-            if done[0]:
-                self._path = [here]
-            else:
-                self._path.append(here)
-        else:
-            if self._pending0:
-                self._path = [here]
-            else:
-                self._path.append(here)
-            self._pending0 = bool(done[0])
-
     def states(self) -> np.ndarray:
         """Every sub-env's state, shape (N, 4): ``(x, y, alpha, beta)``, degrees."""
         return self._c.batch.states()
 
-    def render(self):
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One frame per sub-env (``render_mode="rgb_array"``), each as
+        ``TruckTrailerEnv.render`` draws it, with the sub-env's path in its current episode."""
         if self.render_mode is None:
             gym.logger.warn(
                 "You are calling render method without specifying any render mode. "
@@ -402,17 +472,7 @@ class TruckTrailerVectorEnv(VectorEnv):
                 ' num_envs=N, render_mode="rgb_array")'
             )
             return None
-        from truck_env.render import render_rgb
-
-        s = self._c.batch.states()[0]
-        return render_rgb(
-            tuple(float(v) for v in s),
-            self.params,
-            np.asarray(self._path, dtype=np.float64).reshape(-1, 2),
-            y_max=self.config.y_max,
-            x_limit=self.config.x_limit,
-            tol_x=self.config.tol_x,
-        )
+        return tuple(self._c.frame(i) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs):
         pass
@@ -427,8 +487,7 @@ class TruckTrailerVectorEnv(VectorEnv):
             "started": self._c.started,
             "snapshot": self._c.batch.snapshot(),
             "spec": self.spec,
-            "path": list(self._path),
-            "pending0": self._pending0,
+            "paths": self._c.paths,
         }
 
     def __setstate__(self, state):
@@ -439,8 +498,7 @@ class TruckTrailerVectorEnv(VectorEnv):
         self._c.started = state["started"]
         self._c.batch.restore(state["snapshot"])
         self.spec = state["spec"]
-        self._path = state["path"]
-        self._pending0 = state["pending0"]
+        self._c.paths = state["paths"]
 
 
 def _parse_states(states: Any, n: int) -> np.ndarray:
@@ -476,8 +534,17 @@ def __getattr__(name: str):
 
 
 class _SubEnv:
-    """What ``get_attr``/``env_method`` see as sub-env ``i`` of ``TruckTrailerVecEnv``: its
-    state and the (shared) configuration."""
+    """Sub-env ``i`` of ``TruckTrailerVecEnv`` as ``get_attr``/``set_attr``/``env_method`` see
+    it. Its own: ``state()``, ``steps``, ``outcome``, ``render()`` and any attribute a user sets
+    on it (``set_attr``/``set_wrapper_attr``, kept per sub-env). Shared, read-only: the
+    configuration every sub-env has (``SHARED``). Anything else, the methods that act on the
+    whole batch (``reset``, ``step``, ``close``, ...) included, raises ``AttributeError``."""
+
+    SHARED = (
+        "action_mode", "config", "params", "max_episode_steps", "render_mode", "metadata",
+        "observation_space", "action_space",
+    )  # fmt: skip
+    OWN = ("state", "steps", "outcome", "render", "get_wrapper_attr", "set_wrapper_attr")
 
     def __init__(self, vec: Any, i: int):
         self._vec = vec
@@ -486,7 +553,33 @@ class _SubEnv:
     def __getattr__(self, name: str):
         if name.startswith("_"):
             raise AttributeError(name)
-        return getattr(self._vec, name)
+        user = self._vec._user_attrs[self._i]
+        if name in user:
+            return user[name]
+        if name in self.SHARED:
+            return getattr(self._vec, name)
+        raise AttributeError(
+            f"sub-env {self._i} of TruckTrailerVecEnv has no attribute {name!r}: it has "
+            f"{', '.join(self.OWN)}, the shared {', '.join(self.SHARED)}, and what set_attr put "
+            "there; reset, step and close act on the whole VecEnv, call them on it"
+        )
+
+    def get_wrapper_attr(self, name: str) -> Any:
+        return getattr(self, name)
+
+    def set_wrapper_attr(self, name: str, value: Any, *, force: bool = True) -> bool:
+        if name.startswith("_") or name in self.SHARED or name in self.OWN:
+            raise AttributeError(
+                f"cannot set {name!r} on sub-env {self._i} of TruckTrailerVecEnv: "
+                + (
+                    "the sub-envs share one configuration, fixed at construction (build a new "
+                    "TruckTrailerVecEnv to change it)"
+                    if name in self.SHARED
+                    else "it is the sub-env's own state"
+                )
+            )
+        self._vec._user_attrs[self._i][name] = value
+        return True
 
     def state(self) -> tuple[float, float, float, float]:
         return tuple(float(v) for v in self._vec._c.batch.states()[self._i])
@@ -500,7 +593,7 @@ class _SubEnv:
         return OUTCOMES[int(self._vec._c.batch.outcomes()[self._i])]
 
     def render(self):
-        return self._vec._render_one(self._i)
+        return self._vec._c.frame(self._i)
 
 
 def _build_sb3_vec_env() -> type:
@@ -523,10 +616,13 @@ def _build_sb3_vec_env() -> type:
         episode's info. The constructor takes plain arguments (``num_envs`` and those of
         ``TruckTrailerEnv``), so ``functools.partial(TruckTrailerVecEnv, ...)`` pickles.
 
-        ``get_attr``/``env_method`` see each sub-env's state (``state()``, ``steps``,
-        ``outcome``, ``render()``) and the shared configuration (``action_mode``, ``config``,
-        ``params``, ``max_episode_steps``, ``render_mode``); ``set_attr`` sets an attribute of
-        the shared configuration object (all indices at once).
+        ``get_attr``/``set_attr``/``env_method`` honour ``indices``: each sub-env has its own
+        ``state()``, ``steps``, ``outcome``, ``render()``, ``get_wrapper_attr``,
+        ``set_wrapper_attr`` and the attributes ``set_attr`` gives it (kept per sub-env); the
+        shared configuration (``action_mode``, ``config``, ``params``, ``max_episode_steps``,
+        ``render_mode``, ``metadata``, the spaces) can be read but not set (it is fixed at
+        construction). ``env_method("reset")``, ``"step"`` or ``"close"`` raise
+        ``AttributeError``: the sub-envs step and reset together, through the VecEnv.
         """
 
         def __init__(
@@ -538,7 +634,7 @@ def _build_sb3_vec_env() -> type:
             tolerance: str = "standard",
             tol_x: float | None = None,
             tol_alpha: float | None = None,
-            max_episode_steps: int = 1000,
+            max_episode_steps: int | None = None,
             y_max: float = 300.0,
             render_mode: str | None = None,
             flc_c: Any = None,
@@ -555,6 +651,9 @@ def _build_sb3_vec_env() -> type:
             self.render_mode = render_mode
             self._actions: np.ndarray | None = None
             self._np_random: np.random.Generator | None = None
+            self._user_attrs: list[dict[str, Any]] = [{} for _ in range(self._c.n)]
+            if render_mode is not None:
+                self._c.track_paths()
             super().__init__(
                 self._c.n,
                 spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(4,), dtype=np.float32),
@@ -650,15 +749,21 @@ def _build_sb3_vec_env() -> type:
             if indices is None:
                 return list(range(self.num_envs))
             if isinstance(indices, int | np.integer):
-                return [int(indices)]
-            return [int(i) for i in indices]
+                indices = [indices]
+            out = [int(i) for i in indices]
+            for i in out:
+                if not -self.num_envs <= i < self.num_envs:
+                    raise IndexError(
+                        f"sub-env index {i} out of range: allowed 0 to {self.num_envs - 1}"
+                    )
+            return [i % self.num_envs for i in out]
 
         def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
             return [getattr(_SubEnv(self, i), attr_name) for i in self._indices(indices)]
 
         def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-            self._indices(indices)
-            setattr(self, attr_name, value)
+            for i in self._indices(indices):
+                _SubEnv(self, i).set_wrapper_attr(attr_name, value)
 
         def env_method(
             self, method_name: str, *method_args, indices: Any = None, **method_kwargs
@@ -671,23 +776,10 @@ def _build_sb3_vec_env() -> type:
         def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
             return [False for _ in self._indices(indices)]
 
-        def _render_one(self, i: int):
-            from truck_env.render import render_rgb
-
-            s = self._c.batch.states()[i]
-            return render_rgb(
-                tuple(float(v) for v in s),
-                self.params,
-                np.zeros((0, 2)),
-                y_max=self.config.y_max,
-                x_limit=self.config.x_limit,
-                tol_x=self.config.tol_x,
-            )
-
         def get_images(self) -> Sequence[np.ndarray | None]:
             if self.render_mode != "rgb_array":
                 return [None for _ in range(self.num_envs)]
-            return [self._render_one(i) for i in range(self.num_envs)]
+            return [self._c.frame(i) for i in range(self.num_envs)]
 
         def __getstate__(self):
             return {
@@ -698,6 +790,8 @@ def _build_sb3_vec_env() -> type:
                 "seeds": list(self._seeds),
                 "options": list(self._options),
                 "reset_infos": list(self.reset_infos),
+                "user_attrs": self._user_attrs,
+                "paths": self._c.paths,
             }
 
         def __setstate__(self, state):
@@ -708,6 +802,8 @@ def _build_sb3_vec_env() -> type:
             self._seeds = state["seeds"]
             self._options = state["options"]
             self.reset_infos = state["reset_infos"]
+            self._user_attrs = state["user_attrs"]
+            self._c.paths = state["paths"]
 
     TruckTrailerVecEnv.__module__ = __name__
     TruckTrailerVecEnv.__qualname__ = "TruckTrailerVecEnv"
