@@ -21,9 +21,17 @@ from pathlib import Path
 
 import numpy as np
 
-from truck_env.evaluate import Policy, compare, evaluate, load_sb3, resolve_policies
-from truck_env.suites import make_suite
-from truck_env.train import load_config, machine, train
+from truck_env.evaluation import (
+    Policy,
+    compare,
+    evaluate,
+    load_sb3,
+    machine,
+    make_suite,
+    resolve_policies,
+)
+from truck_env.training.config import load_config
+from truck_env.training.sb3 import train
 
 HERE = Path(__file__).resolve().parent
 #: (label, suite name, episodes, seed, tolerance). Evaluation seeds differ from the

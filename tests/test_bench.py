@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from truck_env import _core, bench
+from truck_env import _core
 from truck_env.fuzzy import FuzzyController
+from truck_env.tools import bench
 from truck_env.vector import TruckTrailerVectorEnv
 
 

@@ -9,13 +9,16 @@ import numpy as np
 import pytest
 
 from truck_env import cli
-from truck_env.evaluate import (
+from truck_env.config import validate_state
+from truck_env.evaluation import (
     OUTCOMES,
     SCHEMA,
     compare,
     evaluate,
     format_markdown,
     format_table,
+    load_suite_file,
+    make_suite,
     mcnemar_exact,
     resolve_policies,
     run_episodes,
@@ -23,7 +26,6 @@ from truck_env.evaluate import (
     two_proportion_z,
     wilson_interval,
 )
-from truck_env.suites import load_suite_file, make_suite, validate_state
 
 # --------------------------------------------------------------------------- suites
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from truck_env.train import load_config, train
+from truck_env.training.config import load_config
+from truck_env.training.sb3 import train
 
 CONFIG = """
 algo = "PPO"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from truck_env.fuzzy import FuzzyController
-from truck_env.tune import Template, tune
+from truck_env.training.fuzzy_cmaes import Template, tune
 
 
 @pytest.mark.parametrize("which", ["flc_t", "flc_c"])

@@ -10,9 +10,9 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import truck_env  # noqa: F401  (registers the env)
-from truck_env import _core
+from truck_env import ENV_ID, _core
 from truck_env.env import TruckTrailerEnv
-from truck_env.vector import TruckTrailerVectorEnv, core_seed, make_vector_env
+from truck_env.vector import TruckTrailerVectorEnv, core_seed
 
 MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 
@@ -277,8 +277,8 @@ def test_make_vec_entry_point(env_id):
     assert isinstance(sync, SyncVectorEnv)
 
 
-def test_entry_point_function_accepts_make_vec_kwargs():
-    envs = make_vector_env(num_envs=2, max_episode_steps=10, tolerance="strict")
+def test_entry_point_accepts_make_vec_kwargs():
+    envs = gym.make_vec(ENV_ID, num_envs=2, max_episode_steps=10, tolerance="strict")
     assert envs.num_envs == 2 and envs.config.tol_x == 0.5
 
 

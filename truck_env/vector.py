@@ -1,12 +1,12 @@
-"""Natively batched vector environments over the Rust core's ``Batch``.
+"""The natively batched vector environment over the Rust core's ``Batch``.
 
 - ``TruckTrailerVectorEnv``: a ``gymnasium.vector.VectorEnv`` (``gymnasium.make_vec``'s
   ``vector_entry_point`` for ``truck_env/TruckTrailer-v0``).
-- ``TruckTrailerVecEnv``: a Stable-Baselines3 ``VecEnv`` over the same core (SB3 is imported
-  only when it is built).
+- ``Core``: the batch, its seeding and buffers, shared with the Stable-Baselines3 adapter
+  (``truck_env.integrations.sb3.TruckTrailerVecEnv``).
 
 Both step all N rigs in one call into Rust, which writes into numpy arrays, releases the GIL
-and, for large N, splits the work across threads.
+and, for large N, splits the work across threads. See ``docs/architecture.md``.
 """
 
 from __future__ import annotations
@@ -22,8 +22,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from truck_env import _core
-from truck_env.env import (
+from truck_env.config import (
     OBS_BOUND,
+    OUTCOMES,
     Params,
     _choice,
     config_from,
@@ -31,11 +32,10 @@ from truck_env.env import (
     task_kwargs,
 )
 
-__all__ = ["TruckTrailerVectorEnv", "core_seed", "make_vector_env"]
+__all__ = ["Core", "TruckTrailerVectorEnv", "core_seed"]
 
-OUTCOMES = ("running", "docked", "missed", "jackknifed", "out_of_bounds", "truncated")
 _OUTCOME_OBJ = np.array(OUTCOMES, dtype=object)
-_DOCKED = 1
+DOCKED = OUTCOMES.index("docked")
 
 
 def core_seed(seed: int) -> int:
@@ -75,7 +75,7 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
-class _Core:
+class Core:
     """Shared plumbing of both adapters: the core batch, its buffers and seeding."""
 
     def __init__(
@@ -329,7 +329,7 @@ class TruckTrailerVectorEnv(VectorEnv):
         autoreset = _autoreset_mode(autoreset_mode)
         if render_mode is not None:
             _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
-        self._c = _Core(
+        self._c = Core(
             num_envs, autoreset, action_mode, dynamics, params, tolerance, tol_x, tol_alpha,
             max_episode_steps, y_max, flc_c,
         )  # fmt: skip
@@ -427,7 +427,7 @@ class TruckTrailerVectorEnv(VectorEnv):
         else:
             infos = self._infos(state, steps, c.outcome_names(codes, n_done))
             if n_done:
-                infos["is_success"] = codes == _DOCKED
+                infos["is_success"] = codes == DOCKED
                 infos["_is_success"] = terminated | truncated
         return obs, rewards, terminated, truncated, infos
 
@@ -448,7 +448,7 @@ class TruckTrailerVectorEnv(VectorEnv):
             "x": fs[0], "_x": mask, "y": fs[1], "_y": mask,
             "alpha": fs[2], "_alpha": mask, "beta": fs[3], "_beta": mask,
             "steps": steps, "_steps": mask, "outcome": outcome, "_outcome": mask,
-            "is_success": codes == _DOCKED, "_is_success": mask,
+            "is_success": codes == DOCKED, "_is_success": mask,
         }  # fmt: skip
         final_info["is_success"] &= done
         return {
@@ -512,299 +512,3 @@ def _parse_states(states: Any, n: int) -> np.ndarray:
     if a.shape != (n, 4):
         raise ValueError(f"state must have shape ({n}, 4) or (4,), got shape {a.shape}")
     return np.ascontiguousarray(a)
-
-
-def make_vector_env(num_envs: int = 1, **kwargs: Any) -> TruckTrailerVectorEnv:
-    """``gymnasium.make_vec``'s ``vector_entry_point``: ``TruckTrailerVectorEnv(num_envs,
-    **kwargs)``."""
-    return TruckTrailerVectorEnv(num_envs=num_envs, **kwargs)
-
-
-_SB3_CLASS: type | None = None
-
-
-def __getattr__(name: str):
-    # TruckTrailerVecEnv needs stable-baselines3, which imports torch: build it on first use.
-    if name == "TruckTrailerVecEnv":
-        global _SB3_CLASS
-        if _SB3_CLASS is None:
-            _SB3_CLASS = _build_sb3_vec_env()
-        return _SB3_CLASS
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-class _SubEnv:
-    """Sub-env ``i`` of ``TruckTrailerVecEnv`` as ``get_attr``/``set_attr``/``env_method`` see
-    it. Its own: ``state()``, ``steps``, ``outcome``, ``render()`` and any attribute a user sets
-    on it (``set_attr``/``set_wrapper_attr``, kept per sub-env). Shared, read-only: the
-    configuration every sub-env has (``SHARED``). Anything else, the methods that act on the
-    whole batch (``reset``, ``step``, ``close``, ...) included, raises ``AttributeError``."""
-
-    SHARED = (
-        "action_mode", "config", "params", "max_episode_steps", "render_mode", "metadata",
-        "observation_space", "action_space",
-    )  # fmt: skip
-    OWN = ("state", "steps", "outcome", "render", "get_wrapper_attr", "set_wrapper_attr")
-
-    def __init__(self, vec: Any, i: int):
-        self._vec = vec
-        self._i = i
-
-    def __getattr__(self, name: str):
-        if name.startswith("_"):
-            raise AttributeError(name)
-        user = self._vec._user_attrs[self._i]
-        if name in user:
-            return user[name]
-        if name in self.SHARED:
-            return getattr(self._vec, name)
-        raise AttributeError(
-            f"sub-env {self._i} of TruckTrailerVecEnv has no attribute {name!r}: it has "
-            f"{', '.join(self.OWN)}, the shared {', '.join(self.SHARED)}, and what set_attr put "
-            "there; reset, step and close act on the whole VecEnv, call them on it"
-        )
-
-    def get_wrapper_attr(self, name: str) -> Any:
-        return getattr(self, name)
-
-    def set_wrapper_attr(self, name: str, value: Any, *, force: bool = True) -> bool:
-        if name.startswith("_") or name in self.SHARED or name in self.OWN:
-            raise AttributeError(
-                f"cannot set {name!r} on sub-env {self._i} of TruckTrailerVecEnv: "
-                + (
-                    "the sub-envs share one configuration, fixed at construction (build a new "
-                    "TruckTrailerVecEnv to change it)"
-                    if name in self.SHARED
-                    else "it is the sub-env's own state"
-                )
-            )
-        self._vec._user_attrs[self._i][name] = value
-        return True
-
-    def state(self) -> tuple[float, float, float, float]:
-        return tuple(float(v) for v in self._vec._c.batch.states()[self._i])
-
-    @property
-    def steps(self) -> int:
-        return int(self._vec._c.batch.steps()[self._i])
-
-    @property
-    def outcome(self) -> str:
-        return OUTCOMES[int(self._vec._c.batch.outcomes()[self._i])]
-
-    def render(self):
-        return self._vec._c.frame(self._i)
-
-
-def _build_sb3_vec_env() -> type:
-    try:
-        from stable_baselines3.common.vec_env import VecEnv
-    except ImportError as e:  # pragma: no cover - exercised only without SB3
-        raise ImportError(
-            "TruckTrailerVecEnv needs stable-baselines3: pip install 'truck-env[sb3]'"
-        ) from e
-
-    class TruckTrailerVecEnv(VecEnv):
-        """A Stable-Baselines3 ``VecEnv`` of N ``TruckTrailerEnv`` rigs stepped in Rust.
-
-        Equivalent, step for step, to ``DummyVecEnv([lambda: TruckTrailerEnv(**kwargs)] * N)``:
-        same observations, rewards (float32), dones and infos. ``seed(s)`` then ``reset()``
-        seeds sub-env ``i`` as ``TruckTrailerEnv().reset(seed=s + i)`` (SB3's convention).
-        Episodes reset within the step that ends them: ``infos[i]["terminal_observation"]``
-        holds the terminal observation, ``infos[i]["TimeLimit.truncated"]`` is set on every
-        step, ``infos[i]["is_success"]`` at episode ends, and ``reset_infos[i]`` is the new
-        episode's info. The constructor takes plain arguments (``num_envs`` and those of
-        ``TruckTrailerEnv``), so ``functools.partial(TruckTrailerVecEnv, ...)`` pickles.
-
-        ``get_attr``/``set_attr``/``env_method`` honour ``indices``: each sub-env has its own
-        ``state()``, ``steps``, ``outcome``, ``render()``, ``get_wrapper_attr``,
-        ``set_wrapper_attr`` and the attributes ``set_attr`` gives it (kept per sub-env); the
-        shared configuration (``action_mode``, ``config``, ``params``, ``max_episode_steps``,
-        ``render_mode``, ``metadata``, the spaces) can be read but not set (it is fixed at
-        construction). ``env_method("reset")``, ``"step"`` or ``"close"`` raise
-        ``AttributeError``: the sub-envs step and reset together, through the VecEnv.
-        """
-
-        def __init__(
-            self,
-            num_envs: int = 1,
-            action_mode: str = "steer",
-            dynamics: str = "paper",
-            params: Params | Mapping[str, float] | None = None,
-            tolerance: str = "standard",
-            tol_x: float | None = None,
-            tol_alpha: float | None = None,
-            max_episode_steps: int | None = None,
-            y_max: float = 300.0,
-            render_mode: str | None = None,
-            flc_c: Any = None,
-        ):
-            if render_mode is not None:
-                _choice("render_mode", render_mode, ("rgb_array",))
-            self._c = _Core(
-                num_envs, AutoresetMode.SAME_STEP, action_mode, dynamics, params, tolerance,
-                tol_x, tol_alpha, max_episode_steps, y_max, flc_c,
-            )  # fmt: skip
-            self._kwargs = dict(self._c.kwargs, render_mode=render_mode)
-            self.action_mode = action_mode
-            self.config = self._c.config
-            self.render_mode = render_mode
-            self._actions: np.ndarray | None = None
-            self._np_random: np.random.Generator | None = None
-            self._user_attrs: list[dict[str, Any]] = [{} for _ in range(self._c.n)]
-            if render_mode is not None:
-                self._c.track_paths()
-            super().__init__(
-                self._c.n,
-                spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(4,), dtype=np.float32),
-                spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32),
-            )
-
-        @property
-        def params(self) -> Params:
-            return Params(**self._kwargs["params"])
-
-        @property
-        def max_episode_steps(self) -> int:
-            return self.config.max_episode_steps
-
-        def _seed_for_reset(self) -> None:
-            c = self._c
-            given = [(i, s) for i, s in enumerate(self._seeds) if s is not None]
-            if len(given) == c.n:
-                c.seed_all([int(s) for _, s in given])
-                return
-            if given:
-                c.batch.seed_at([i for i, _ in given], [core_seed(int(s)) for _, s in given])
-            if not c.seeded:
-                # As each unseeded TruckTrailerEnv would: a fresh random seed per sub-env.
-                rng = np.random.default_rng()
-                missing = [i for i, s in enumerate(self._seeds) if s is None]
-                c.batch.seed_at(missing, [int(v) for v in rng.integers(0, 2**63, len(missing))])
-            c.seeded = True
-
-        def reset(self):
-            c = self._c
-            self._seed_for_reset()
-            with_state = [o for o in self._options if o and "state" in o]
-            for o in self._options:
-                unknown = set(o or {}) - {"state"}
-                if unknown:
-                    raise ValueError(f"unknown reset options {sorted(unknown)}: allowed ['state']")
-            states = None
-            if with_state:
-                if len(with_state) != c.n:
-                    raise ValueError(
-                        "reset option 'state' must be given for every sub-env or for none"
-                    )
-                states = np.ascontiguousarray(
-                    [parse_state(o["state"]) for o in self._options], dtype=np.float64
-                )
-            obs, state, steps = c.reset(states)
-            self.reset_infos = [
-                {"x": r[0], "y": r[1], "alpha": r[2], "beta": r[3], "steps": s,
-                 "outcome": "running"}
-                for r, s in zip(state.tolist(), steps.tolist(), strict=True)
-            ]  # fmt: skip
-            self._reset_seeds()
-            self._reset_options()
-            return obs
-
-        def step_async(self, actions: np.ndarray) -> None:
-            self._actions = actions
-
-        def step_wait(self):
-            c = self._c
-            if not c.started:
-                raise RuntimeError("call reset() before step()")
-            actions, self._actions = self._actions, None
-            obs, rewards, terminated, truncated, codes, state, steps, n_done, fo, fs, fsn = c.step(
-                actions
-            )
-            dones = terminated | truncated
-            infos = [
-                {"x": r[0], "y": r[1], "alpha": r[2], "beta": r[3], "steps": s,
-                 "outcome": "running", "TimeLimit.truncated": False}
-                for r, s in zip(state.tolist(), steps.tolist(), strict=True)
-            ]  # fmt: skip
-            for i in np.flatnonzero(dones).tolist() if n_done else ():
-                reset_info = infos[i]
-                del reset_info["TimeLimit.truncated"]
-                self.reset_infos[i] = reset_info
-                x, y, a, b = fs[i].tolist()
-                code = int(codes[i])
-                infos[i] = {
-                    "x": x, "y": y, "alpha": a, "beta": b,
-                    "steps": int(fsn[i]), "outcome": OUTCOMES[code],
-                    "is_success": code == _DOCKED,
-                    "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-                    "terminal_observation": fo[i].copy(),
-                }  # fmt: skip
-            return obs, rewards.astype(np.float32), dones, infos
-
-        def close(self) -> None:
-            pass
-
-        def _indices(self, indices: Any) -> list[int]:
-            if indices is None:
-                return list(range(self.num_envs))
-            if isinstance(indices, int | np.integer):
-                indices = [indices]
-            out = [int(i) for i in indices]
-            for i in out:
-                if not -self.num_envs <= i < self.num_envs:
-                    raise IndexError(
-                        f"sub-env index {i} out of range: allowed 0 to {self.num_envs - 1}"
-                    )
-            return [i % self.num_envs for i in out]
-
-        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-            return [getattr(_SubEnv(self, i), attr_name) for i in self._indices(indices)]
-
-        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-            for i in self._indices(indices):
-                _SubEnv(self, i).set_wrapper_attr(attr_name, value)
-
-        def env_method(
-            self, method_name: str, *method_args, indices: Any = None, **method_kwargs
-        ) -> list[Any]:
-            return [
-                getattr(_SubEnv(self, i), method_name)(*method_args, **method_kwargs)
-                for i in self._indices(indices)
-            ]
-
-        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-            return [False for _ in self._indices(indices)]
-
-        def get_images(self) -> Sequence[np.ndarray | None]:
-            if self.render_mode != "rgb_array":
-                return [None for _ in range(self.num_envs)]
-            return [self._c.frame(i) for i in range(self.num_envs)]
-
-        def __getstate__(self):
-            return {
-                "kwargs": dict(self._kwargs, num_envs=self.num_envs),
-                "seeded": self._c.seeded,
-                "started": self._c.started,
-                "snapshot": self._c.batch.snapshot(),
-                "seeds": list(self._seeds),
-                "options": list(self._options),
-                "reset_infos": list(self.reset_infos),
-                "user_attrs": self._user_attrs,
-                "paths": self._c.paths,
-            }
-
-        def __setstate__(self, state):
-            self.__init__(**state["kwargs"])
-            self._c.seeded = state["seeded"]
-            self._c.started = state["started"]
-            self._c.batch.restore(state["snapshot"])
-            self._seeds = state["seeds"]
-            self._options = state["options"]
-            self.reset_infos = state["reset_infos"]
-            self._user_attrs = state["user_attrs"]
-            self._c.paths = state["paths"]
-
-    TruckTrailerVecEnv.__module__ = __name__
-    TruckTrailerVecEnv.__qualname__ = "TruckTrailerVecEnv"
-    return TruckTrailerVecEnv

@@ -1,4 +1,4 @@
-"""``truck-env bench``: step throughput, side by side, in one process.
+"""Step throughput, side by side, in one process (``truck-env bench``).
 
 (a) one env step through ``gymnasium.make`` and unwrapped, against ``CartPole-v1`` the same
 ways; (b) vector steps per second (env-steps, i.e. N per call) at N = 1, 16, 256, 4096 in
@@ -10,11 +10,7 @@ Every figure is the median over repeats. ``--json PATH`` writes them all.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import os
-import platform
 import statistics
 import sys
 import time
@@ -23,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from truck_env import _core
+from truck_env.evaluation.report import machine_info
 
 SIZES = (1, 16, 256, 4096)
 MODES = ("steer", "setpoint")
@@ -143,27 +139,6 @@ class NumpyTruckVectorEnv:
         self.x, self.y, self.alpha, self.beta = x1, y1, alpha1, beta1
         self.prev_done = terminated | truncated
         return self._obs(), reward, terminated, truncated, {}
-
-
-def machine() -> dict[str, Any]:
-    model = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return {
-        "cpu": model,
-        "cores": cores,
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "platform": platform.platform(),
-        "batch_kernel": _core.BATCH_KERNEL,
-    }
 
 
 def _median_rate(fn: Callable[[int], None], seconds: float, per_call: int, repeats: int) -> float:
@@ -293,7 +268,7 @@ def bench_fuzzy(n: int, episodes: int, repeats: int) -> dict[str, float]:
 def run(quick: bool = False, sizes=SIZES, modes=MODES) -> dict[str, Any]:
     repeats = 3 if quick else 7
     seconds = 0.05 if quick else 0.25
-    results: dict[str, Any] = {"machine": machine(), "quick": quick, "repeats": repeats}
+    results: dict[str, Any] = {"machine": machine_info(), "quick": quick, "repeats": repeats}
     results["single"] = bench_single(seconds, repeats)
     results["vector"] = bench_vector(sizes, modes, seconds, repeats)
     results["fuzzy"] = bench_fuzzy(256, 256 if quick else 2048, 3 if quick else 5)
@@ -373,29 +348,3 @@ def report(r: dict[str, Any]) -> str:
         mark = "ok  " if t["met"] else "MISS"
         lines.append(f"  {mark} {t['target']:<38} {t['ratio']:>7.2f}x (needs >= {t['needed']}x)")
     return "\n".join(lines)
-
-
-def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    p = p or argparse.ArgumentParser(prog="truck-env bench", description=__doc__)
-    p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
-    p.add_argument("--quick", action="store_true", help="fewer steps and repeats")
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return run_args(args)
-
-
-def run_args(args: argparse.Namespace) -> int:
-    results = run(quick=args.quick)
-    print(report(results))
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=2, default=float)
-            f.write("\n")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

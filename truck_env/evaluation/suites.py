@@ -36,12 +36,14 @@ import csv
 import io
 import itertools
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from truck_env.config import STATE_NAMES as COLUMNS
+from truck_env.config import validate_state
 
 __all__ = ["SUITES", "Suite", "load_suite_file", "make_suite", "validate_state"]
 
@@ -56,8 +58,6 @@ GRID_Y = (100.0, 150.0, 200.0)
 GRID_ALPHA = (-60.0, -30.0, 0.0, 30.0, 60.0)
 RANDOM_BOUNDS = ((-80.0, 80.0), (100.0, 200.0), (-60.0, 60.0), (-30.0, 30.0))
 HARD_BOUNDS = ((-100.0, 100.0), (40.0, 200.0), (-90.0, 90.0), (-45.0, 45.0))
-LIMITS = {"x": 100.0, "y": 300.0, "alpha": 180.0, "beta": 90.0}
-COLUMNS = ("x", "y", "alpha", "beta")
 
 
 @dataclass(frozen=True)
@@ -105,37 +105,6 @@ def make_suite(name: str, episodes: int = 1000, seed: int = 0) -> Suite:
     bounds = RANDOM_BOUNDS if name == "random" else HARD_BOUNDS
     cases = _uniform(bounds, int(episodes), int(seed))
     return Suite(name, VERSIONS[name], cases, {"episodes": int(episodes), "seed": int(seed)})
-
-
-def validate_state(values: Any) -> tuple[float, float, float, float]:
-    """``(x, y, alpha, beta)`` as floats; raises ``ValueError`` saying what is wrong."""
-    try:
-        vals = list(values)
-    except TypeError:
-        raise ValueError(f"expected 4 values x, y, alpha, beta, got {values!r}") from None
-    if len(vals) != 4:
-        raise ValueError(f"expected 4 values x, y, alpha, beta, got {len(vals)}")
-    out = []
-    for name, v in zip(COLUMNS, vals, strict=True):
-        if isinstance(v, bool):
-            raise ValueError(f"{name} must be a number, got {v!r}")
-        try:
-            f = float(v)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a number, got {v!r}") from None
-        if not math.isfinite(f):
-            raise ValueError(f"{name} must be finite, got {v!r}")
-        out.append(f)
-    x, y, alpha, beta = out
-    if abs(x) > LIMITS["x"]:
-        raise ValueError(f"x = {x:g} is outside the workspace: allowed |x| <= 100")
-    if not 0 < y <= LIMITS["y"]:
-        raise ValueError(f"y = {y:g} is outside the workspace: allowed 0 < y <= 300")
-    if abs(alpha) > LIMITS["alpha"]:
-        raise ValueError(f"alpha = {alpha:g} is out of range: allowed |alpha| <= 180")
-    if abs(beta) > LIMITS["beta"]:
-        raise ValueError(f"beta = {beta:g} is out of range: allowed |beta| <= 90")
-    return x, y, alpha, beta
 
 
 def _read_csv(text: str, where: str) -> list[tuple[float, ...]]:

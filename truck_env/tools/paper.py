@@ -1,4 +1,4 @@
-"""`truck-env paper`: the three cases of the paper's Figs 9 to 11, FLC_T alone and the cascade.
+"""The three cases of the paper's Figs 9 to 11, FLC_T alone and the cascade.
 
 For each case it runs FLC_T in ``hitch`` mode (the paper's "solely running FLC_T": beta is set
 to FLC_T's beta' each step, the trailer treated as a car) and FLC_T in ``setpoint`` mode with
@@ -8,7 +8,6 @@ saves one PNG per case with both trajectories on the same axes, as the paper's f
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,14 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from truck_env.env import TruckTrailerEnv
+from truck_env.evaluation import suites
 from truck_env.policies import FLCTPolicy
 
-#: The paper's Figs 9 to 11: (x, y, alpha, beta), v = 1, L_C = 2, L_T = 8.
-PAPER_CASES = {
-    "fig9": (80.0, 180.0, 60.0, 30.0),
-    "fig10": (-40.0, 170.0, 20.0, 15.0),
-    "fig11": (-60.0, 120.0, 30.0, 0.0),
-}
+#: The paper's Figs 9 to 11 by figure: (x, y, alpha, beta), v = 1, L_C = 2, L_T = 8 (the
+#: ``paper`` suite's cases).
+PAPER_CASES = dict(zip(("fig9", "fig10", "fig11"), suites.PAPER_CASES, strict=True))
 RUNS = {"FLC_T alone (hitch)": "hitch", "cascade FLC_T + FLC_C (setpoint)": "setpoint"}
 
 
@@ -127,34 +124,3 @@ def plot_case(path: Path, name: str, runs: list[Run], every: int = 15) -> Path:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
-
-
-def main(args: argparse.Namespace) -> int:
-    results = run_paper(args.dynamics, args.fll_t, args.fll_c)
-    out_dir = Path(args.out)
-    if not args.no_plot:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    print(f"The paper's cases (Figs 9 to 11), dynamics={args.dynamics}")
-    print(f"{'case':6} {'run':34} {'outcome':13} {'steps':>5} {'x':>7} {'alpha':>7}")
-    failures = 0
-    for name, runs in results.items():
-        for run in runs:
-            fx, _, fa, _ = run.final
-            failures += run.outcome != "docked"
-            print(f"{name:6} {run.label:34} {run.outcome:13} {run.steps:5d} {fx:7.2f} {fa:7.2f}")
-        if not args.no_plot:
-            print(f"       saved {plot_case(out_dir, name, runs)}")
-    return 0 if failures == 0 or not args.check else 1
-
-
-def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "paper", help="run the paper's Figs 9 to 11 (FLC_T alone and the cascade), save PNGs"
-    )
-    p.add_argument("--dynamics", choices=("paper", "kinematic"), default="paper")
-    p.add_argument("--out", default="out/paper", help="directory for the PNGs (out/paper)")
-    p.add_argument("--no-plot", action="store_true", help="print only")
-    p.add_argument("--fll-t", help="your FLC_T as an FLL file")
-    p.add_argument("--fll-c", help="your FLC_C as an FLL file")
-    p.add_argument("--check", action="store_true", help="exit 1 unless every run docks")
-    p.set_defaults(func=main)

@@ -1,4 +1,4 @@
-"""`truck-env sweep`: a Ray Tune search over seeds and hyperparameters of a training config.
+"""A Ray Tune search over seeds and hyperparameters of a training config (``truck-env sweep``).
 
 Needs the ``ray`` extra (``pip install 'truck-env[ray]'``); Ray is imported only when a
 sweep runs. A sweep config (``baselines/sweeps/``)::
@@ -26,9 +26,9 @@ Keys: ``seed``, ``total_timesteps``, ``iterations`` (RLlib) and ``section.key`` 
 ``hyperparams``, ``env``; RLlib: ``training``, ``env``, ``env_runners``, ``model``).
 
 Each trial (a Tune function trainable, ``cpus_per_trial`` CPUs; an RLlib trial also gets a
-CPU per env runner) trains with ``truck_env.train.train`` (SB3, backend ``sb3``) or
-``truck_env.ray.train_rllib`` (``backend = "rllib"`` in the base config), then evaluates the
-final model with ``truck_env.evaluate.evaluate`` on the fixed suite under the base config's
+CPU per env runner) trains with ``training.sb3.train`` (SB3, backend ``sb3``) or
+``training.rllib.train_rllib`` (``backend = "rllib"`` in the base config), then evaluates the
+final model with ``evaluation.evaluate`` on the fixed suite under the base config's
 dynamics and tolerance. The driver evaluates the fuzzy baseline on the same cases and writes
 into ``<out>/<name>/`` (``--out``, default ``runs/sweeps``; ``name`` defaults to the sweep
 file's stem): Tune's experiment state and trial directories (each trial's model in
@@ -46,7 +46,6 @@ run again from the start).
 
 from __future__ import annotations
 
-import argparse
 import copy
 import csv
 import functools
@@ -56,9 +55,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from truck_env.train import ENV_KEYS, eval_kwargs, eval_suite, read_toml
+from truck_env.evaluation.policy import resolve_policies
+from truck_env.evaluation.report import SCHEMA, format_markdown, public_report
+from truck_env.evaluation.runner import evaluate
+from truck_env.evaluation.stats import compare
+from truck_env.training.config import eval_kwargs, eval_suite, load_rllib_config, read_toml
+from truck_env.training.config import load_config as load_sb3_config
 
-__all__ = ["add_parser", "load_rllib_config", "load_sweep", "run_sweep", "write_table"]
+__all__ = ["load_sweep", "run_sweep", "write_table"]
 
 SWEEP_KEYS = {
     "base", "name", "description", "total_timesteps", "iterations", "num_samples", "metric",
@@ -66,47 +70,6 @@ SWEEP_KEYS = {
 }  # fmt: skip
 METRICS = {"success_rate": "max", "docking_error_mean": "min"}
 SPACE_KINDS = ("grid", "choice", "uniform", "loguniform", "randint")
-
-
-RLLIB_KEYS = {
-    "backend", "algo", "seed", "total_timesteps", "iterations", "description", "env",
-    "env_runners", "training", "model", "eval",
-}  # fmt: skip
-RLLIB_EVAL_KEYS = {"suite", "episodes", "seed"}
-RLLIB_ALGOS = ("PPO",)
-
-
-def _check_keys(p: str, where: str, got: dict, allowed: set) -> None:
-    unknown = set(got) - allowed
-    if unknown:
-        raise ValueError(f"{p}: unknown {where} keys {sorted(unknown)}: allowed {sorted(allowed)}")
-
-
-def load_rllib_config(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Reads and checks an RLlib training config (``backend = "rllib"``; see ``truck_env.ray``).
-
-    Ray-free, so ``truck_env.train.load_config`` can hand such configs over."""
-    p = Path(path)
-    cfg = read_toml(p)
-    _check_keys(str(p), "top-level", cfg, RLLIB_KEYS)
-    if cfg.get("backend", "rllib") != "rllib":
-        raise ValueError(f"{p}: backend must be 'rllib', got {cfg['backend']!r}")
-    if cfg.get("algo") not in RLLIB_ALGOS:
-        raise ValueError(
-            f"{p}: algo must be one of {', '.join(RLLIB_ALGOS)}, got {cfg.get('algo')!r}"
-        )
-    for key in ("seed", "total_timesteps", "iterations"):
-        v = cfg.get(key, 0)
-        if not isinstance(v, int) or isinstance(v, bool) or v < 0:
-            raise ValueError(f"{p}: {key} must be an integer >= 0, got {v!r}")
-    if not cfg.get("total_timesteps") and not cfg.get("iterations"):
-        raise ValueError(f"{p}: set total_timesteps or iterations")
-    for section in ("env", "env_runners", "training", "model", "eval"):
-        cfg.setdefault(section, {})
-    _check_keys(str(p), "[env]", cfg["env"], ENV_KEYS - {"num_envs"})
-    _check_keys(str(p), "[eval]", cfg["eval"], RLLIB_EVAL_KEYS)
-    cfg["name"] = p.stem
-    return cfg
 
 
 def _base_backend(path: Path) -> str:
@@ -131,7 +94,7 @@ def load_sweep(path: str | os.PathLike[str]) -> dict[str, Any]:
     if backend == "rllib":
         load_config = load_rllib_config
     elif backend == "sb3":
-        from truck_env.train import load_config
+        load_config = load_sb3_config
     else:
         raise ValueError(f"{base}: backend must be 'sb3' or 'rllib', got {backend!r}")
     sw["backend"] = backend
@@ -202,8 +165,6 @@ def _trial(params: dict[str, Any], *, sweep: dict[str, Any]) -> None:
     """One Tune trial: train the configuration, evaluate it on the fixed suite, report."""
     from ray import tune
 
-    from truck_env.evaluate import evaluate, public_report, resolve_policies
-
     cfg = _apply(sweep["base_config"], params)
     for key in ("total_timesteps", "iterations"):
         if key in sweep and key not in params:
@@ -212,12 +173,12 @@ def _trial(params: dict[str, Any], *, sweep: dict[str, Any]) -> None:
     t0 = time.perf_counter()
     mode = cfg["env"].get("action_mode", "steer")
     if sweep["backend"] == "rllib":
-        from truck_env.ray import load_policy, train_rllib
+        from truck_env.training.rllib import load_policy, train_rllib
 
         summary = train_rllib(cfg, out=run_dir, evaluate_at_end=False)
         policy = load_policy(summary["checkpoint"], mode)
     else:
-        from truck_env.train import train
+        from truck_env.training.sb3 import train
 
         cfg["eval"] = {}  # no periodic evaluation inside: the sweep's suite is the judge
         summary = train(cfg, out=run_dir)
@@ -259,7 +220,7 @@ def run_sweep(
     """Runs (or, with ``resume``, continues) a loaded sweep; writes and returns the table."""
     from ray import tune
 
-    from truck_env.ray import ensure_ray
+    from truck_env.integrations.rllib import ensure_ray
 
     ensure_ray(address)
     storage = Path(out).resolve()
@@ -292,8 +253,6 @@ def run_sweep(
 
 def write_table(sweep: dict[str, Any], grid, exp_dir: str | os.PathLike[str]) -> dict[str, Any]:
     """Gathers the trials of a ``ResultGrid`` into ``results.{csv,json,md}`` in ``exp_dir``."""
-    from truck_env.evaluate import SCHEMA, compare, evaluate, format_markdown, resolve_policies
-
     exp_dir = Path(exp_dir)
     rows, entries = [], []
     for r in grid:
@@ -356,38 +315,3 @@ def _cell(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"
     return str(v)
-
-
-def _run(args: argparse.Namespace) -> int:
-    sweep = load_sweep(args.config)
-    if args.name:
-        sweep["name"] = args.name
-    t = run_sweep(sweep, out=args.out, address=args.address, resume=args.resume,
-                  verbose=args.verbose)  # fmt: skip
-    d = Path(args.out).resolve() / sweep["name"]
-    print((d / "results.md").read_text().split("\n## eval")[0].rstrip())
-    if t["best"]:
-        print(f"\nbest by {t['metric']}: {t['best']['trial']} ({t['best'][t['metric']]:.4g}); "
-              f"fuzzy success {t['fuzzy_success_rate']:.3f}")  # fmt: skip
-    print(f"wrote {d / 'results.csv'}, {d / 'results.json'}, {d / 'results.md'}")
-    if any(r["status"] != "ok" for r in t["trials"]):
-        print(f"some trials did not finish: rerun with --resume to continue {d}")
-    return 0
-
-
-def add_parser(sub) -> argparse.ArgumentParser:
-    """Adds ``truck-env sweep`` to the CLI's subparsers."""
-    p = sub.add_parser(
-        "sweep",
-        help="Ray Tune search over seeds and hyperparameters (needs the ray extra)",
-        description="Train a config under a Ray Tune search space, evaluate every trial on a "
-        "fixed suite and gather one table (see baselines/sweeps/).",
-    )
-    p.add_argument("config", help="a sweep TOML, e.g. baselines/sweeps/ppo_setpoint_seeds.toml")
-    p.add_argument("--out", default="runs/sweeps", help="Tune storage directory (runs/sweeps)")
-    p.add_argument("--name", help="experiment name (the sweep file's stem)")
-    p.add_argument("--address", help="join a running Ray cluster (auto, ray://head:10001)")
-    p.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
-    p.add_argument("--verbose", type=int, default=1, help="Tune's verbosity (0 to 3)")
-    p.set_defaults(func=_run)
-    return p

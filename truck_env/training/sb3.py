@@ -1,4 +1,4 @@
-"""`truck-env train`: Stable-Baselines3 agents on the batched env, from small TOML configs.
+"""Stable-Baselines3 agents on the batched env, from small TOML configs (``truck-env train``).
 
 A config (see ``baselines/configs/``) says what is trained, with which seed and budget::
 
@@ -33,120 +33,23 @@ Models act on the plain env's observations (no normalisation wrapper), so
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import os
-import platform
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-ALGOS = ("PPO", "SAC")
-ENV_KEYS = {
-    "num_envs",
-    "action_mode",
-    "dynamics",
-    "params",
-    "tolerance",
-    "tol_x",
-    "tol_alpha",
-    "max_episode_steps",
-    "y_max",
-}
-TOP_KEYS = {"algo", "seed", "total_timesteps", "description", "env", "hyperparams", "eval"}
-TOP_KEYS |= {"backend"}  # "sb3" (the default) or "rllib" (truck_env.ray's configs)
-EVAL_KEYS = {"suite", "episodes", "seed", "every"}
-
-
-def machine() -> str:
-    """Cores and CPU model, for reports."""
-    model = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} cores, {model}"
-
-
-def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, Any]:
-    """A TOML file as a dict: ``FileNotFoundError`` if missing, ``ValueError`` naming the file
-    (with TOML's line and column) if malformed."""
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"{what} not found: {p}")
-    try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"{p}: {e}") from None
-
-
-def eval_suite(ev: dict[str, Any]):
-    """The fixed suite of a config's ``[eval]`` table."""
-    from truck_env.suites import make_suite
-
-    return make_suite(
-        ev.get("suite", "random"),
-        episodes=int(ev.get("episodes", 500)),
-        seed=int(ev.get("seed", 12345)),
-    )
-
-
-def eval_kwargs(env_cfg: dict[str, Any]) -> dict[str, Any]:
-    """``evaluate`` arguments matching a training env (dynamics, tolerance, step limit)."""
-    return {
-        "dynamics": (env_cfg.get("dynamics", "paper"),),
-        "tolerance": env_cfg.get("tolerance", "standard"),
-        "tol_x": env_cfg.get("tol_x"),
-        "tol_alpha": env_cfg.get("tol_alpha"),
-        "max_steps": int(env_cfg.get("max_episode_steps", 1000)),
-        "progress": False,
-    }
-
-
-def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Reads and checks a training config; errors name the file and the key."""
-    p = Path(path)
-    cfg = read_toml(p)
-    if cfg.get("backend") == "rllib":  # truck_env.ray's configs (checked without Ray)
-        from truck_env.sweep import load_rllib_config
-
-        return load_rllib_config(p)
-    unknown = set(cfg) - TOP_KEYS
-    if unknown:
-        raise ValueError(f"{p}: unknown keys {sorted(unknown)}: allowed {sorted(TOP_KEYS)}")
-    algo = cfg.get("algo")
-    if algo not in ALGOS:
-        raise ValueError(f"{p}: algo must be one of {', '.join(ALGOS)}, got {algo!r}")
-    for key in ("seed", "total_timesteps"):
-        v = cfg.get(key)
-        if not isinstance(v, int) or isinstance(v, bool) or v < 0:
-            raise ValueError(f"{p}: {key} must be an integer >= 0, got {v!r}")
-    env = cfg.setdefault("env", {})
-    if set(env) - ENV_KEYS:
-        raise ValueError(
-            f"{p}: unknown [env] keys {sorted(set(env) - ENV_KEYS)}: allowed {sorted(ENV_KEYS)}"
-        )
-    ev = cfg.setdefault("eval", {})
-    if set(ev) - EVAL_KEYS:
-        raise ValueError(
-            f"{p}: unknown [eval] keys {sorted(set(ev) - EVAL_KEYS)}: allowed {sorted(EVAL_KEYS)}"
-        )
-    cfg.setdefault("hyperparams", {})
-    cfg["name"] = p.stem
-    return cfg
+from truck_env.evaluation.policy import resolve_policies, sb3_policy
+from truck_env.evaluation.report import machine
+from truck_env.evaluation.runner import evaluate
+from truck_env.training.config import eval_kwargs, eval_suite
 
 
 def make_vec_env(env_cfg: dict[str, Any], seed: int):
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from truck_env.vector import TruckTrailerVecEnv
+    from truck_env.integrations.sb3 import TruckTrailerVecEnv
 
     venv = TruckTrailerVecEnv(**env_cfg)
     venv.seed(seed)
@@ -157,8 +60,6 @@ class SuiteEval:
     """Evaluates a model on a fixed suite, beside the fuzzy baseline on the same cases."""
 
     def __init__(self, env_cfg: dict[str, Any], eval_cfg: dict[str, Any]):
-        from truck_env.evaluate import evaluate, resolve_policies, sb3_policy
-
         self.suite = eval_suite(eval_cfg)
         self.mode = env_cfg.get("action_mode", "setpoint")
         self.kw = eval_kwargs(env_cfg)
@@ -281,58 +182,3 @@ def _has_bar() -> bool:
     except ImportError:
         return False
     return True
-
-
-def _run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
-    if args.backend == "rllib" or cfg.get("backend") == "rllib":
-        from truck_env.ray import run_train
-
-        return run_train(args)
-    s = train(
-        cfg,
-        seed=args.seed,
-        total_timesteps=args.timesteps,
-        out=args.out,
-        tensorboard=args.tensorboard,
-        progress=not args.no_progress and os.isatty(2),
-        evaluate_every=args.eval_every,
-        verbose=args.verbose,
-    )
-    last = s["evaluations"][-1] if s["evaluations"] else None
-    print(
-        f"trained {s['name']} seed {s['seed']}: {s['total_timesteps']} steps in {s['wall_s']} s"
-        f" ({s['machine']}); model {s['model']}"
-    )
-    if last:
-        print(
-            f"success on the eval suite {last['success_rate']:.3f} "
-            f"[{last['ci_low']:.3f}, {last['ci_high']:.3f}], fuzzy {last['fuzzy_success_rate']:.3f}"
-        )
-    return 0
-
-
-def add_parser(sub) -> None:
-    p = sub.add_parser("train", help="train an SB3 agent from a config in baselines/configs/")
-    p.add_argument("config", help="a TOML config, e.g. baselines/configs/ppo_setpoint_paper.toml")
-    p.add_argument("--seed", type=int, help="override the config's seed")
-    p.add_argument("--timesteps", type=int, help="override the config's total_timesteps")
-    p.add_argument("--out", help="run directory (runs/<config>-s<seed>)")
-    p.add_argument("--tensorboard", metavar="DIR", help="TensorBoard log directory")
-    p.add_argument("--eval-every", type=int, help="override [eval] every (timesteps; 0 = end only)")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--verbose", type=int, default=0)
-    p.add_argument(
-        "--backend",
-        choices=("sb3", "rllib"),
-        help="sb3 or rllib (ray extra); default: the config's backend key, else sb3",
-    )
-    p.add_argument("--address", help="rllib: join a running Ray cluster (auto, ray://...)")
-    p.set_defaults(func=_run)
-
-
-def act_equal(a, b, obs: np.ndarray) -> bool:
-    """Whether two models give identical deterministic actions on ``obs``."""
-    return bool(
-        np.array_equal(a.predict(obs, deterministic=True)[0], b.predict(obs, deterministic=True)[0])
-    )

@@ -1,0 +1,29 @@
+"""``truck-env bench``: step throughput against CartPole and a plain numpy implementation
+(``truck_env.tools.bench``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_parser(sub) -> None:
+    b = sub.add_parser(
+        "bench", help="step throughput against CartPole and a plain numpy implementation"
+    )
+    b.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    b.add_argument("--quick", action="store_true", help="fewer steps and repeats")
+    b.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from truck_env.tools.bench import report
+    from truck_env.tools.bench import run as run_bench
+
+    results = run_bench(quick=args.quick)
+    print(report(results))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2, default=float)
+            f.write("\n")
+    return 0

@@ -1,0 +1,175 @@
+"""``truck-env eval``: benchmark controllers on seeded suites (``truck_env.evaluation``)."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+from pathlib import Path
+
+from truck_env.config import ACTION_MODES
+from truck_env.evaluation.plots import plot_report, record_videos
+from truck_env.evaluation.policy import SB3_ALGOS, resolve_policies
+from truck_env.evaluation.report import format_markdown, format_table, public_report
+from truck_env.evaluation.runner import evaluate
+from truck_env.evaluation.suites import SUITES, load_suite_file, make_suite
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """Adds ``truck-env eval`` to the CLI's subparsers."""
+    e = sub.add_parser(
+        "eval",
+        help="benchmark controllers on a suite of initial states",
+        description="Run controllers over a suite of initial states and report docking "
+        "success, final errors, path ratio and docking error, with paired comparisons.",
+    )
+    g = e.add_argument_group("policies")
+    g.add_argument(
+        "--policy", action="append", default=[], metavar="NAME",
+        help="fuzzy (the cascade), fuzzy-tuned (the tuned preset), flc-t (FLC_T alone, hitch "
+        "mode), module:function (a "
+        "callable on observations (n, 4) -> actions (n, 1)) or a model .zip; repeatable",
+    )  # fmt: skip
+    g.add_argument(
+        "--compare", action="append", default=[], metavar="NAME",
+        help="reference policy (shipped controllers), listed first; others are compared to it",
+    )  # fmt: skip
+    g.add_argument("--model", action="append", default=[], metavar="PATH",
+                   help="a Stable-Baselines3 model .zip; repeatable")  # fmt: skip
+    g.add_argument(
+        "--algo",
+        choices=SB3_ALGOS,
+        type=str.upper,
+        help="the model's algorithm (default: try PPO, SAC, TD3, A2C, DDPG)",
+    )
+    g.add_argument(
+        "--mode",
+        choices=ACTION_MODES,
+        default="setpoint",
+        help="action mode of --model and module:function policies (setpoint)",
+    )
+    g.add_argument("--fll-t", metavar="PATH", help="your FLC_T (FLL) for fuzzy and flc-t")
+    g.add_argument("--fll-c", metavar="PATH", help="your FLC_C (FLL) for fuzzy")
+    s = e.add_argument_group("suite")
+    s.add_argument("--suite", choices=SUITES, default="grid", help="built-in suite (grid)")
+    s.add_argument(
+        "--suite-file",
+        metavar="PATH",
+        help="CSV (header x,y,alpha,beta) or JSON list of initial states",
+    )
+    s.add_argument("--episodes", type=int, default=1000, help="cases of random/hard (1000)")
+    s.add_argument("--seed", type=int, default=0, help="seed of random/hard (0)")
+    t = e.add_argument_group("task")
+    t.add_argument(
+        "--dynamics",
+        action="append",
+        choices=("paper", "kinematic", "both"),
+        help="paper (default), kinematic or both; repeatable",
+    )
+    t.add_argument("--tolerance", choices=("standard", "strict"), default="standard")
+    t.add_argument("--tol-x", type=float, help="docking tolerance on |x| (overrides preset)")
+    t.add_argument("--tol-alpha", type=float, help="docking tolerance on |alpha|, degrees")
+    t.add_argument("--max-steps", type=int, default=1000, help="step limit (1000)")
+    o = e.add_argument_group("output")
+    o.add_argument("--json", metavar="PATH", help="write the JSON report (truck-env/eval/1)")
+    o.add_argument("--markdown", metavar="PATH", help="write a Markdown summary")
+    o.add_argument("--plot", metavar="DIR", help="write trajectory figures / success maps")
+    o.add_argument(
+        "--video",
+        metavar="DIR",
+        help="record the first --video-episodes cases of each policy as MP4 (Gymnasium's "
+        "RecordVideo; needs the video extra: moviepy)",
+    )
+    o.add_argument("--video-episodes", type=int, default=3, metavar="N")
+    o.add_argument(
+        "--min-success",
+        type=float,
+        metavar="R",
+        help="exit 1 if any policy's success rate is below R",
+    )
+    o.add_argument("--no-progress", action="store_true", help="no progress bar")
+    o.add_argument(
+        "--backend", choices=("auto", "vector", "single"), default="auto", help=argparse.SUPPRESS
+    )
+    r = e.add_argument_group("ray (the ray extra)")
+    r.add_argument("--ray", action="store_true", help="shard the suite across Ray workers")
+    r.add_argument("--address", help="with --ray: join a running cluster (auto, ray://...)")
+    e.set_defaults(func=run)
+    return e
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.min_success is not None and not 0.0 <= args.min_success <= 1.0:
+        raise ValueError(f"invalid --min-success {args.min_success}: allowed 0 <= R <= 1")
+    for flag, path in (("--fll-t", args.fll_t), ("--fll-c", args.fll_c)):
+        if path is not None and not Path(path).is_file():
+            raise FileNotFoundError(f"{flag} file not found: {path}")
+    if args.suite_file:
+        suite = load_suite_file(args.suite_file)
+    else:
+        suite = make_suite(args.suite, episodes=args.episodes, seed=args.seed)
+    names = list(args.policy)
+    if not names and not args.model and not args.compare:
+        names = ["fuzzy"]
+    policies = resolve_policies(
+        names,
+        models=args.model,
+        compare_with=args.compare,
+        fll_t=args.fll_t,
+        fll_c=args.fll_c,
+        algo=args.algo,
+        mode=args.mode,
+    )
+    dyn: list[str] = []
+    for d in args.dynamics or ["paper"]:
+        dyn += ["paper", "kinematic"] if d == "both" else [d]
+    run = evaluate
+    if args.ray:
+        from truck_env.evaluation.distributed import evaluate_distributed
+
+        run = functools.partial(evaluate_distributed, address=args.address)
+    report = run(
+        policies,
+        suite,
+        dynamics=dyn,
+        tolerance=args.tolerance,
+        tol_x=args.tol_x,
+        tol_alpha=args.tol_alpha,
+        max_steps=args.max_steps,
+        record_paths=bool(args.plot) and len(suite) <= 12,
+        progress=False if args.no_progress else None,
+        backend=args.backend,
+    )
+    print(format_table(report))
+    if args.json:
+        Path(args.json).write_text(json.dumps(public_report(report), indent=1) + "\n")
+    if args.markdown:
+        Path(args.markdown).write_text(format_markdown(report))
+    if args.plot:
+        for f in plot_report(report, args.plot):
+            print(f"wrote {f}")
+    if args.video:
+        for f in record_videos(
+            policies,
+            suite.cases[: max(0, args.video_episodes)],
+            args.video,
+            dynamics=dyn,
+            tolerance=args.tolerance,
+            tol_x=args.tol_x,
+            tol_alpha=args.tol_alpha,
+            max_steps=args.max_steps,
+        ):
+            print(f"wrote {f}")
+    if args.min_success is not None:
+        failing = [r for r in report["policies"] if r["metrics"]["success_rate"] < args.min_success]
+        if failing:
+            what = ", ".join(
+                f"{r['name']} ({r['dynamics']}) {r['metrics']['success_rate']:.3f}" for r in failing
+            )
+            print(
+                f"truck-env: success rate below --min-success {args.min_success:g}: {what}",
+                file=sys.stderr,
+            )
+            return 1
+    return 0

@@ -1,0 +1,105 @@
+"""Distributed evaluation over Ray (the ``ray`` extra; ``truck-env eval --ray``).
+
+``evaluate_distributed(policies, suite, ..., address=None)`` (``truck-env eval --ray
+[--address ADDR]``) splits the suite's cases into contiguous shards, runs
+``runner.run_episodes`` on each shard in a Ray task (one CPU each; every (policy, dynamics)
+pair's shards are submitted at once), puts the episodes back in case order and builds the
+report with ``runner.evaluate`` itself, so the report equals a local one case by case.
+Policies travel to the workers pickled (the fuzzy policies, SB3 models and ``RLlibPolicy``
+all pickle). Exact equality needs a policy whose action for a row does not depend on the
+other rows of the batch: true of the fuzzy controllers (and the test checks it), but a torch
+MLP (SB3, RLlib) can differ in the last float32 bit between batch shapes (BLAS picks other
+kernels), and sharding changes the batches, so an episode can drift from the local one;
+``shards=1`` runs each (policy, dynamics) pair whole in one task, as the local run does.
+
+Ray is started locally with the machine's CPUs unless it is already running in the process
+or ``address`` (``"auto"`` or ``"ray://host:10001"``) names a cluster to join.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import ray
+
+from truck_env.config import make_config
+from truck_env.evaluation.runner import evaluate, run_episodes
+from truck_env.integrations.rllib import ensure_ray
+
+__all__ = ["evaluate_distributed"]
+
+
+@ray.remote(num_cpus=1)
+def _run_shard(policy, cases: np.ndarray, kwargs: dict[str, Any]):
+    return run_episodes(policy, cases, **kwargs)
+
+
+def _shards(n: int, k: int) -> list[slice]:
+    k = max(1, min(k, n))
+    bounds = [round(i * n / k) for i in range(k + 1)]
+    return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+
+
+def evaluate_distributed(
+    policies: Sequence[Any],
+    suite: Any,
+    *,
+    dynamics: Sequence[str] = ("paper",),
+    tolerance: str = "standard",
+    tol_x: float | None = None,
+    tol_alpha: float | None = None,
+    max_steps: int = 1000,
+    record_paths: bool = False,
+    progress: bool | None = None,
+    backend: str = "auto",
+    address: str | None = None,
+    shards: int | None = None,
+) -> dict[str, Any]:
+    """``evaluate.evaluate`` with the episodes run in Ray tasks: the same arguments, the same
+    report. ``shards``: pieces per (policy, dynamics) pair (default: the cluster's CPUs)."""
+
+    del progress  # no progress bar across workers
+    if not policies:
+        raise ValueError("no policies to evaluate")
+    dyn = list(dict.fromkeys(dynamics))
+    for d in dyn:  # the errors evaluate gives, before anything is sent
+        make_config(
+            dynamics=d, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
+            max_episode_steps=max_steps,
+        )  # fmt: skip
+    if backend not in ("auto", "vector", "single"):
+        raise ValueError(f"unknown backend {backend!r}: allowed auto, vector, single")
+    ensure_ray(address)
+    cases = np.ascontiguousarray(np.asarray(suite.cases, dtype=np.float64).reshape(-1, 4))
+    k = shards or max(1, int(ray.cluster_resources().get("CPU", 1)))
+    pieces = _shards(len(cases), k)
+    cases_ref = [ray.put(cases[s]) for s in pieces]
+    pending: dict[tuple[int, str], list] = {}
+    for d in dyn:
+        for i, p in enumerate(policies):
+            kw = dict(
+                dynamics=d, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
+                max_steps=max_steps, record_paths=record_paths, progress=False, backend=backend,
+            )  # fmt: skip
+            pref = ray.put(p)
+            pending[(i, d)] = [_run_shard.remote(pref, c, kw) for c in cases_ref]
+    index = {id(p): i for i, p in enumerate(policies)}
+
+    def gathered(policy, _cases, *, dynamics, **_kw):
+        parts = ray.get(pending[(index[id(policy)], dynamics)])
+        episodes, paths = [], [] if record_paths else None
+        for s, (eps, ps) in zip(pieces, parts, strict=True):
+            for e in eps:
+                e["case"] += s.start
+            episodes += eps
+            if paths is not None:
+                paths += ps
+        return episodes, paths
+
+    return evaluate(
+        policies, suite, dynamics=dyn, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
+        max_steps=max_steps, record_paths=record_paths, progress=False, backend=backend,
+        runner=gathered,
+    )  # fmt: skip

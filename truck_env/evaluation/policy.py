@@ -1,0 +1,179 @@
+"""The ``Policy`` a benchmark runs, and the named policies ``truck-env eval`` knows.
+
+Policies (``resolve_policies``):
+
+- ``fuzzy``: the paper's whole system, FLC_T as a ``setpoint`` policy (``FLCTPolicy``) closed
+  by the env's FLC_C (a user FLC_C, ``fll_c``, becomes the env's inner loop).
+- ``fuzzy-tuned``: the same with the ``tuned`` preset pair (``truck-env tune``).
+- ``flc-t``: FLC_T alone (``FLCTPolicy`` in ``hitch`` mode, the paper's "FLC_T alone" run).
+- ``module:function``: any callable on batched observations ``(n, 4)`` returning actions
+  ``(n, 1)`` (or ``(n,)``), in action mode ``mode``; an object with SB3's ``predict`` works.
+- a ``.zip`` path (``--model``): a Stable-Baselines3 model, ``predict(obs,
+  deterministic=True)``; the algorithm is ``algo`` or the first of PPO, SAC, TD3, A2C, DDPG
+  that loads the file.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from truck_env.config import ACTION_MODES
+from truck_env.fuzzy import FuzzyController
+from truck_env.policies import FLCTPolicy
+
+SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
+
+
+@dataclass
+class Policy:
+    """A controller to evaluate: ``act`` maps observations (n, 4) to actions (n, 1)."""
+
+    name: str
+    mode: str
+    act: Callable[[np.ndarray], Any]
+    kind: str = "callable"
+    source: dict[str, Any] = field(default_factory=dict)
+    #: Extra env arguments the policy needs (e.g. ``flc_c``, the inner loop of setpoint mode).
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+def _fuzzy_policy(name: str, fll_t, fll_c) -> Policy:
+    source = {"fll_t": str(fll_t) if fll_t else None, "fll_c": str(fll_c) if fll_c else None}
+    if name == "fuzzy":
+        # The paper's whole system: FLC_T as the setpoint policy, FLC_C inside the env.
+        p = FLCTPolicy(fll_t, fll_c)
+        env = {} if fll_c is None else {"flc_c": p.flc_c}
+        return Policy(name, "setpoint", p, "fuzzy", source, env)
+    p = FLCTPolicy(fll_t)
+    return Policy(name, "hitch", p, "fuzzy", source)
+
+
+def sb3_policy(model: Any, mode: str, name: str, source: dict | None = None) -> Policy:
+    """A policy acting with a Stable-Baselines3 model's deterministic ``predict``."""
+
+    def act(obs):
+        return model.predict(obs, deterministic=True)[0]
+
+    return Policy(name, mode, act, "sb3", dict(source or {}))
+
+
+def load_sb3(path: str, algo: str | None, mode: str) -> Policy:
+    """The policy of a saved SB3 model; the algorithm is ``algo`` or the first of
+    PPO, SAC, TD3, A2C, DDPG that loads the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"model file not found: {p}")
+    try:
+        import stable_baselines3 as sb3
+    except ImportError:
+        raise ValueError("--model needs stable-baselines3: pip install 'truck-env[sb3]'") from None
+    names = (algo.upper(),) if algo else SB3_ALGOS
+    errors = []
+    for a in names:
+        cls = getattr(sb3, a, None)
+        if cls is None:
+            raise ValueError(f"unknown algorithm {a!r}: allowed {', '.join(SB3_ALGOS)}")
+        try:
+            model = cls.load(str(p), device="cpu")
+        except Exception as e:  # noqa: BLE001 - SB3 raises many kinds when the class is wrong
+            errors.append(f"{a}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")
+            continue
+        return sb3_policy(model, mode, f"model:{p.stem}", {"path": str(p), "algo": a})
+    raise ValueError(f"cannot load {p} as {'/'.join(names)} model: {'; '.join(errors)}")
+
+
+def _load_callable(spec: str, mode: str) -> Policy:
+    module_name, _, attr = spec.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"bad policy {spec!r}: expected module:function")
+    added = False
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+        added = True
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as e:  # noqa: BLE001 - any import failure is the user's module
+        raise ValueError(f"cannot import module {module_name!r} for policy {spec!r}: {e}") from None
+    finally:
+        if added:
+            sys.path.remove(os.getcwd())
+    obj: Any = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"module {module_name!r} has no attribute {attr!r} (policy {spec!r})")
+        obj = getattr(obj, part)
+    if hasattr(obj, "predict") and callable(obj.predict):
+
+        def act(obs, _o=obj):
+            return _o.predict(obs, deterministic=True)[0]
+
+    elif callable(obj):
+        act = obj
+    else:
+        raise ValueError(f"policy {spec!r} is not callable")
+    return Policy(spec, mode, act, "callable", {"spec": spec})
+
+
+def resolve_policies(
+    policies: Sequence[str] = ("fuzzy",),
+    *,
+    models: Sequence[str] = (),
+    compare_with: Sequence[str] = (),
+    fll_t: str | None = None,
+    fll_c: str | None = None,
+    algo: str | None = None,
+    mode: str = "setpoint",
+) -> list[Policy]:
+    """Builds the policies in report order: ``compare_with`` (shipped controllers), then
+    ``policies`` (``--fll-t/--fll-c`` apply to fuzzy and flc-t here), then ``models``."""
+    if mode not in ACTION_MODES:
+        raise ValueError(f"unknown mode {mode!r}: allowed {', '.join(ACTION_MODES)}")
+    out: list[Policy] = []
+
+    def named(name: str, user: bool) -> Policy:
+        if name == "fuzzy-tuned":
+            p = _fuzzy_policy(
+                "fuzzy",
+                FuzzyController.default("flc_t", "tuned"),
+                FuzzyController.default("flc_c", "tuned"),
+            )
+            p.name, p.source = name, {"preset": "tuned"}
+            return p
+        if name in ("fuzzy", "flc-t"):
+            t, c = (fll_t, fll_c) if user else (None, None)
+            p = _fuzzy_policy(name, t, c if name == "fuzzy" else None)
+            if user and (t or (c and name == "fuzzy")):
+                tag = ",".join(Path(s).stem for s in (t, c) if s)
+                p.name = f"{name}[{tag}]"
+            return p
+        if ":" in name:
+            return _load_callable(name, mode)
+        if name.endswith(".zip"):
+            return load_sb3(name, algo, mode)
+        raise ValueError(
+            f"unknown policy {name!r}: allowed fuzzy, fuzzy-tuned, flc-t, module:function or a "
+            "model .zip"
+        )
+
+    for name in compare_with:
+        out.append(named(name, user=False))
+    for name in policies:
+        out.append(named(name, user=True))
+    for path in models:
+        out.append(load_sb3(path, algo, mode))
+    seen: dict[str, int] = {}
+    for p in out:
+        if p.name in seen:
+            seen[p.name] += 1
+            p.name = f"{p.name}#{seen[p.name]}"
+        else:
+            seen[p.name] = 1
+    return out

@@ -1,0 +1,303 @@
+"""Runs policies over a suite of initial states: the episode records and the report.
+
+```python
+from truck_env.evaluation import evaluate, format_table, make_suite, resolve_policies
+report = evaluate(resolve_policies(["fuzzy", "flc-t"]), make_suite("grid"))
+print(format_table(report))
+```
+
+or ``truck-env eval --policy fuzzy --policy flc-t --suite grid`` (see ``truck-env eval -h``).
+
+## Running
+
+Each (policy, dynamics) pair runs every case of the suite once, all cases at once:
+``truck_env.vector.TruckTrailerVectorEnv`` with ``reset(options={"state": cases})`` (one
+call into Rust per step for the whole batch), the policy called on the stacked ``(n, 4)``
+observations. Episodes that ended are ignored from then on (the vector env autoresets them;
+their later steps are discarded). ``backend="single"`` steps a list
+of ``TruckTrailerEnv`` in lock-step instead, dropping ended episodes from the batch.
+
+## Episode record (one per case)
+
+``case`` (index), ``start`` ``[x, y, alpha, beta]``, ``outcome`` (docked, missed, jackknifed,
+out_of_bounds, truncated), ``steps``, ``final`` ``[x, y, alpha, beta]`` (the env's ``info``
+at the end: for docked and missed, the crossing of the dock line), ``path_length`` (sum of the
+trailer rear's step distances), ``path_ratio`` (``path_length / hypot(x0, y0)``: path length
+over the straight-line distance from the start to the dock, Kong and Kosko's "trajectory
+error"), ``docking_error``.
+
+**Docking error** is Kong and Kosko's (1992, "Adaptive fuzzy systems for backing up a
+truck-and-trailer"; Kosko, *Neural Networks and Fuzzy Systems*, ch. 9): the Euclidean distance
+from the final (x, y, angle) to the target, lengths in the paper's units and the angle in
+degrees. Our target is the dock, ``(0, 0, 0)``: ``sqrt(x_f**2 + y_f**2 + alpha_f**2)``. At the
+dock line ``y_f = 0``, so for docked and missed episodes it is ``hypot(x_f, alpha_f)``; other
+endings keep their distance to the dock. (Quoted from memory of those sources, not checked
+against them here.)
+
+## JSON report (``schema: "truck-env/eval/1"``)
+
+```
+{"schema": "truck-env/eval/1",
+ "suite": {"name", "version", "params", "n", "cases": [[x, y, alpha, beta], ...]},
+ "config": {"dynamics": [...], "tolerance", "tol_x", "tol_alpha", "max_steps", "backend",
+            "truck_env_version"},
+ "policies": [{"name", "kind", "mode", "dynamics", "source", "metrics": {...},
+               "episodes": [{...episode record...}, ...]}, ...],
+ "comparisons": [{"dynamics", "baseline", "policy", "n", "success_diff",
+                  "mcnemar": {"b", "c", "p"}, "z_test": {"z", "p"}, "significant"}, ...]}
+```
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from truck_env._core import __version__
+from truck_env.config import make_config
+from truck_env.env import TruckTrailerEnv
+from truck_env.evaluation.policy import Policy
+from truck_env.evaluation.report import SCHEMA
+from truck_env.evaluation.stats import compare, summarize
+from truck_env.evaluation.suites import Suite
+from truck_env.vector import TruckTrailerVectorEnv
+
+
+def _actions(policy: Policy, obs: np.ndarray) -> np.ndarray:
+    m = len(obs)
+    try:
+        a = np.asarray(policy.act(obs), dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"policy {policy.name!r} failed on observations ({m}, 4): {e}") from e
+    if a.shape == (m,):
+        a = a.reshape(m, 1)
+    if a.shape != (m, 1):
+        raise ValueError(
+            f"policy {policy.name!r} returned actions of shape {a.shape}, expected ({m}, 1)"
+        )
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"policy {policy.name!r} returned non-finite actions")
+    return a
+
+
+def _progress(total: int, desc: str, show: bool | None):
+    if show is None:
+        show = sys.stderr.isatty()
+    if not show:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc=desc, file=sys.stderr, leave=False, unit="ep")
+
+
+def _record(i, start, outcome, steps, final, path_length) -> dict[str, Any]:
+    x0, y0 = start[0], start[1]
+    straight = math.hypot(x0, y0)
+    xf, yf, af = final[0], final[1], final[2]
+    return {
+        "case": int(i),
+        "start": [float(v) for v in start],
+        "outcome": str(outcome),
+        "steps": int(steps),
+        "final": [float(v) for v in final],
+        "path_length": float(path_length),
+        "path_ratio": float(path_length / straight) if straight > 0 else None,
+        "docking_error": float(math.sqrt(xf * xf + yf * yf + af * af)),
+    }
+
+
+def run_episodes(
+    policy: Policy,
+    cases: np.ndarray,
+    *,
+    dynamics: str = "paper",
+    tolerance: str = "standard",
+    tol_x: float | None = None,
+    tol_alpha: float | None = None,
+    max_steps: int = 1000,
+    record_paths: bool = False,
+    progress: bool | None = None,
+    backend: str = "auto",
+) -> tuple[list[dict[str, Any]], list[np.ndarray] | None]:
+    """Runs ``policy`` once from every case; returns the episode records (in case order) and,
+    with ``record_paths``, each episode's rear trajectory as an ``(steps + 1, 2)`` array."""
+    cases = np.ascontiguousarray(np.asarray(cases, dtype=np.float64).reshape(-1, 4))
+    if backend not in ("auto", "vector", "single"):
+        raise ValueError(f"unknown backend {backend!r}: allowed auto, vector, single")
+    use_vector = backend in ("auto", "vector")
+    kw = dict(
+        action_mode=policy.mode,
+        dynamics=dynamics,
+        tolerance=tolerance,
+        tol_x=tol_x,
+        tol_alpha=tol_alpha,
+        max_episode_steps=max_steps,
+        **policy.env_kwargs,
+    )
+    bar = _progress(len(cases), f"{policy.name} ({dynamics})", progress)
+    try:
+        if use_vector:
+            return _run_vector(policy, cases, kw, record_paths, bar)
+        return _run_single(policy, cases, kw, record_paths, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _run_vector(policy, cases, kw, record_paths, bar):
+    n = len(cases)
+    env = TruckTrailerVectorEnv(n, **kw)
+    obs, info = env.reset(options={"state": cases})
+    x, y = info["x"].copy(), info["y"].copy()
+    done = np.zeros(n, dtype=bool)
+    outcome = np.empty(n, dtype=object)
+    steps = np.zeros(n, dtype=np.int64)
+    final = np.zeros((n, 4), dtype=np.float64)
+    path = np.zeros(n, dtype=np.float64)
+    traj = [np.column_stack([x, y])] if record_paths else None
+    while not done.all():
+        live = ~done
+        # Only running episodes are asked for actions; ended ones (autoreset by the vector
+        # env, their steps discarded) get 0.
+        actions = np.zeros((n, 1), dtype=np.float64)
+        actions[live] = _actions(policy, obs[live])
+        obs, _, term, trunc, inf = env.step(actions)
+        nx, ny = inf["x"], inf["y"]
+        path[live] += np.hypot(nx - x, ny - y)[live]
+        x, y = nx.copy(), ny.copy()
+        if traj is not None:
+            traj.append(np.column_stack([x, y]))
+        new = (term | trunc) & live
+        if new.any():
+            outcome[new] = inf["outcome"][new]
+            steps[new] = inf["steps"][new]
+            final[new] = np.column_stack([inf["x"], inf["y"], inf["alpha"], inf["beta"]])[new]
+            done |= new
+            if bar is not None:
+                bar.update(int(new.sum()))
+    env.close()
+    records = [_record(i, cases[i], outcome[i], steps[i], final[i], path[i]) for i in range(n)]
+    paths = None
+    if traj is not None:
+        t = np.stack(traj)  # (T + 1, n, 2)
+        paths = [t[: steps[i] + 1, i].copy() for i in range(n)]
+    return records, paths
+
+
+def _run_single(policy, cases, kw, record_paths, bar):
+    envs = [TruckTrailerEnv(**kw) for _ in cases]
+    obs_list, records, paths, pos, length = [], [None] * len(cases), [None] * len(cases), [], []
+    for env, s in zip(envs, cases, strict=True):
+        o, info = env.reset(options={"state": tuple(float(v) for v in s)})
+        obs_list.append(o)
+        pos.append([(info["x"], info["y"])])
+        length.append(0.0)
+    alive = list(range(len(cases)))
+    obs = np.array(obs_list, dtype=np.float32).reshape(-1, 4)
+    while alive:
+        acts = _actions(policy, obs[alive])
+        still = []
+        for j, i in enumerate(alive):
+            o, _, term, trunc, info = envs[i].step(acts[j])
+            obs[i] = o
+            px, py = pos[i][-1]
+            length[i] += math.hypot(info["x"] - px, info["y"] - py)
+            pos[i].append((info["x"], info["y"]))
+            if term or trunc:
+                final = (info["x"], info["y"], info["alpha"], info["beta"])
+                records[i] = _record(i, cases[i], info["outcome"], info["steps"], final, length[i])
+                if record_paths:
+                    paths[i] = np.array(pos[i], dtype=np.float64)
+                pos[i] = None
+                if bar is not None:
+                    bar.update(1)
+            else:
+                if not record_paths:
+                    pos[i] = pos[i][-1:]
+                still.append(i)
+        alive = still
+    return records, (paths if record_paths else None)
+
+
+def evaluate(
+    policies: Sequence[Policy],
+    suite: Suite,
+    *,
+    dynamics: Sequence[str] = ("paper",),
+    tolerance: str = "standard",
+    tol_x: float | None = None,
+    tol_alpha: float | None = None,
+    max_steps: int = 1000,
+    record_paths: bool = False,
+    progress: bool | None = None,
+    backend: str = "auto",
+    runner: Callable[..., Any] | None = None,
+) -> dict[str, Any]:
+    """Runs every policy under every dynamics over ``suite``; returns the JSON report (with
+    a private ``_paths`` entry per result when ``record_paths``). ``runner`` replaces
+    ``run_episodes`` (same signature; ``evaluation.distributed.evaluate_distributed`` uses
+    it)."""
+    if not policies:
+        raise ValueError("no policies to evaluate")
+    dyn = list(dict.fromkeys(dynamics))
+    for d in dyn:
+        # Validates dynamics, tolerance and the limits before any episode runs.
+        cfg = make_config(
+            dynamics=d,
+            tolerance=tolerance,
+            tol_x=tol_x,
+            tol_alpha=tol_alpha,
+            max_episode_steps=max_steps,
+        )
+    results = []
+    for d in dyn:
+        for p in policies:
+            episodes, paths = (runner or run_episodes)(
+                p,
+                suite.cases,
+                dynamics=d,
+                tolerance=tolerance,
+                tol_x=tol_x,
+                tol_alpha=tol_alpha,
+                max_steps=max_steps,
+                record_paths=record_paths,
+                progress=progress,
+                backend=backend,
+            )
+            entry = {
+                "name": p.name,
+                "kind": p.kind,
+                "mode": p.mode,
+                "dynamics": d,
+                "source": dict(p.source),
+                "metrics": summarize(episodes),
+                "episodes": episodes,
+            }
+            if paths is not None:
+                entry["_paths"] = paths
+            results.append(entry)
+    comparisons = []
+    for d in dyn:
+        rows = [r for r in results if r["dynamics"] == d]
+        comparisons += [compare(rows[0], r) for r in rows[1:]]
+    return {
+        "schema": SCHEMA,
+        "suite": suite.describe(),
+        "config": {
+            "dynamics": dyn,
+            "tolerance": tolerance,
+            "tol_x": cfg.tol_x,
+            "tol_alpha": cfg.tol_alpha,
+            "max_steps": max_steps,
+            "backend": "single" if backend == "single" else "vector",
+            "truck_env_version": __version__,
+        },
+        "policies": results,
+        "comparisons": comparisons,
+    }

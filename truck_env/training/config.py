@@ -1,0 +1,145 @@
+"""Training configs: the TOML schemas of Stable-Baselines3 and RLlib runs (strict: unknown
+keys are errors naming the file and the key), ``read_toml``, and the ``[eval]`` table's suite
+and ``evaluate`` arguments. Ray-free and torch-free, so any config can be checked anywhere.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from truck_env.evaluation.suites import make_suite
+
+ALGOS = ("PPO", "SAC")
+
+
+ENV_KEYS = {
+    "num_envs",
+    "action_mode",
+    "dynamics",
+    "params",
+    "tolerance",
+    "tol_x",
+    "tol_alpha",
+    "max_episode_steps",
+    "y_max",
+}
+
+
+# backend: "sb3" (the default) or "rllib" (training.rllib's configs)
+TOP_KEYS = {
+    "algo", "seed", "total_timesteps", "description", "env", "hyperparams", "eval", "backend",
+}  # fmt: skip
+
+
+EVAL_KEYS = {"suite", "episodes", "seed", "every"}
+
+
+def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, Any]:
+    """A TOML file as a dict: ``FileNotFoundError`` if missing, ``ValueError`` naming the file
+    (with TOML's line and column) if malformed."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{what} not found: {p}")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{p}: {e}") from None
+
+
+def eval_suite(ev: dict[str, Any]):
+    """The fixed suite of a config's ``[eval]`` table."""
+    return make_suite(
+        ev.get("suite", "random"),
+        episodes=int(ev.get("episodes", 500)),
+        seed=int(ev.get("seed", 12345)),
+    )
+
+
+def eval_kwargs(env_cfg: dict[str, Any]) -> dict[str, Any]:
+    """``evaluate`` arguments matching a training env (dynamics, tolerance, step limit)."""
+    return {
+        "dynamics": (env_cfg.get("dynamics", "paper"),),
+        "tolerance": env_cfg.get("tolerance", "standard"),
+        "tol_x": env_cfg.get("tol_x"),
+        "tol_alpha": env_cfg.get("tol_alpha"),
+        "max_steps": int(env_cfg.get("max_episode_steps", 1000)),
+        "progress": False,
+    }
+
+
+def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Reads and checks a training config; errors name the file and the key."""
+    p = Path(path)
+    cfg = read_toml(p)
+    if cfg.get("backend") == "rllib":  # training.rllib's configs (checked without Ray)
+        return load_rllib_config(p)
+    unknown = set(cfg) - TOP_KEYS
+    if unknown:
+        raise ValueError(f"{p}: unknown keys {sorted(unknown)}: allowed {sorted(TOP_KEYS)}")
+    algo = cfg.get("algo")
+    if algo not in ALGOS:
+        raise ValueError(f"{p}: algo must be one of {', '.join(ALGOS)}, got {algo!r}")
+    for key in ("seed", "total_timesteps"):
+        v = cfg.get(key)
+        if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+            raise ValueError(f"{p}: {key} must be an integer >= 0, got {v!r}")
+    env = cfg.setdefault("env", {})
+    if set(env) - ENV_KEYS:
+        raise ValueError(
+            f"{p}: unknown [env] keys {sorted(set(env) - ENV_KEYS)}: allowed {sorted(ENV_KEYS)}"
+        )
+    ev = cfg.setdefault("eval", {})
+    if set(ev) - EVAL_KEYS:
+        raise ValueError(
+            f"{p}: unknown [eval] keys {sorted(set(ev) - EVAL_KEYS)}: allowed {sorted(EVAL_KEYS)}"
+        )
+    cfg.setdefault("hyperparams", {})
+    cfg["name"] = p.stem
+    return cfg
+
+
+RLLIB_KEYS = {
+    "backend", "algo", "seed", "total_timesteps", "iterations", "description", "env",
+    "env_runners", "training", "model", "eval",
+}  # fmt: skip
+
+
+RLLIB_EVAL_KEYS = {"suite", "episodes", "seed"}
+
+
+RLLIB_ALGOS = ("PPO",)
+
+
+def _check_keys(p: str, where: str, got: dict, allowed: set) -> None:
+    unknown = set(got) - allowed
+    if unknown:
+        raise ValueError(f"{p}: unknown {where} keys {sorted(unknown)}: allowed {sorted(allowed)}")
+
+
+def load_rllib_config(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Reads and checks an RLlib training config (``backend = "rllib"``; see
+    ``truck_env.training.rllib``)."""
+    p = Path(path)
+    cfg = read_toml(p)
+    _check_keys(str(p), "top-level", cfg, RLLIB_KEYS)
+    if cfg.get("backend", "rllib") != "rllib":
+        raise ValueError(f"{p}: backend must be 'rllib', got {cfg['backend']!r}")
+    if cfg.get("algo") not in RLLIB_ALGOS:
+        raise ValueError(
+            f"{p}: algo must be one of {', '.join(RLLIB_ALGOS)}, got {cfg.get('algo')!r}"
+        )
+    for key in ("seed", "total_timesteps", "iterations"):
+        v = cfg.get(key, 0)
+        if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+            raise ValueError(f"{p}: {key} must be an integer >= 0, got {v!r}")
+    if not cfg.get("total_timesteps") and not cfg.get("iterations"):
+        raise ValueError(f"{p}: set total_timesteps or iterations")
+    for section in ("env", "env_runners", "training", "model", "eval"):
+        cfg.setdefault(section, {})
+    _check_keys(str(p), "[env]", cfg["env"], ENV_KEYS - {"num_envs"})
+    _check_keys(str(p), "[eval]", cfg["eval"], RLLIB_EVAL_KEYS)
+    cfg["name"] = p.stem
+    return cfg
