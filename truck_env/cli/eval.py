@@ -5,14 +5,17 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import os
 import sys
 from pathlib import Path
 
 from truck_env.config import ACTION_MODES
+from truck_env.evaluation import gate as gates
 from truck_env.evaluation.plots import plot_report, record_videos
 from truck_env.evaluation.policy import SB3_ALGOS, resolve_policies
 from truck_env.evaluation.report import format_markdown, format_table, public_report
 from truck_env.evaluation.runner import evaluate
+from truck_env.evaluation.safe_model import ACTIVATIONS, parse_net_arch
 from truck_env.evaluation.suites import SUITES, load_suite_file, make_suite
 
 
@@ -46,8 +49,29 @@ def add_parser(sub) -> argparse.ArgumentParser:
     g.add_argument(
         "--mode",
         choices=ACTION_MODES,
-        default="setpoint",
-        help="action mode of --model and module:function policies (setpoint)",
+        default=None,
+        help="action mode of --model and module:function policies (setpoint, or a safe "
+        "archive's manifest)",
+    )
+    g.add_argument(
+        "--safe-load",
+        action="store_true",
+        help="read model zips without unpickling: only policy.pth (torch weights_only) into a "
+        "freshly built policy declared by the archive's manifest.json or --algo/--net-arch/"
+        "--activation/--mode; refuses anything else in the archive (make one with "
+        "`truck-env export-safe`). The only safe way to evaluate an untrusted model",
+    )
+    g.add_argument(
+        "--net-arch",
+        type=parse_net_arch,
+        metavar="N,N",
+        help="with --safe-load and no manifest: hidden layer sizes, e.g. 64,64 (SB3's default "
+        "for the algorithm)",
+    )
+    g.add_argument(
+        "--activation",
+        choices=tuple(ACTIVATIONS),
+        help="with --safe-load and no manifest: activation function (SB3's default)",
     )
     g.add_argument("--fll-t", metavar="PATH", help="your FLC_T (FLL) for fuzzy and flc-t")
     g.add_argument("--fll-c", metavar="PATH", help="your FLC_C (FLL) for fuzzy")
@@ -88,7 +112,33 @@ def add_parser(sub) -> argparse.ArgumentParser:
         metavar="R",
         help="exit 1 if any policy's success rate is below R",
     )
+    o.add_argument(
+        "--junit",
+        metavar="PATH",
+        help="write JUnit XML: a testcase per policy x dynamics, failed by the gates",
+    )
     o.add_argument("--no-progress", action="store_true", help="no progress bar")
+    b = e.add_argument_group("regression gate")
+    b.add_argument(
+        "--baseline",
+        metavar="REPORT.json",
+        help="a stored report (truck-env/eval/1) of the same suite, tolerance, dynamics and "
+        "step limit: exit 1 if any entry's success rate dropped significantly (McNemar, "
+        "paired) or by more than --max-drop; exit 2 if the report does not match this run",
+    )
+    b.add_argument(
+        "--alpha",
+        type=float,
+        metavar="A",
+        help="with --baseline: significance level of a drop, 0 < A < 1 (0.05)",
+    )
+    b.add_argument(
+        "--max-drop",
+        type=float,
+        metavar="D",
+        help="with --baseline: also fail on any drop larger than D (a fraction in [0, 1])",
+    )
+    b.add_argument("--write-baseline", metavar="PATH", help="store this run's report as a baseline")
     o.add_argument(
         "--backend", choices=("auto", "vector", "single"), default="auto", help=argparse.SUPPRESS
     )
@@ -99,12 +149,45 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return e
 
 
-def run(args: argparse.Namespace) -> int:
+def _check_args(args: argparse.Namespace) -> None:
     if args.min_success is not None and not 0.0 <= args.min_success <= 1.0:
         raise ValueError(f"invalid --min-success {args.min_success}: allowed 0 <= R <= 1")
+    if args.baseline is None:
+        for flag, v in (("--alpha", args.alpha), ("--max-drop", args.max_drop)):
+            if v is not None:
+                raise ValueError(f"{flag} needs --baseline")
+    gates.check_thresholds(0.05 if args.alpha is None else args.alpha, args.max_drop)
+    if not args.safe_load:
+        for flag, v in (("--net-arch", args.net_arch), ("--activation", args.activation)):
+            if v is not None:
+                raise ValueError(f"{flag} needs --safe-load")
     for flag, path in (("--fll-t", args.fll_t), ("--fll-c", args.fll_c)):
         if path is not None and not Path(path).is_file():
             raise FileNotFoundError(f"{flag} file not found: {path}")
+    for flag in ("--json", "--markdown", "--junit", "--write-baseline"):
+        path = getattr(args, flag[2:].replace("-", "_"))
+        if path is not None:
+            gates.check_output_path(path, flag)
+    summary = os.environ.get("GITHUB_STEP_SUMMARY")
+    if summary:
+        gates.check_output_path(summary, "GITHUB_STEP_SUMMARY")
+
+
+def _append_summary(text: str) -> None:
+    path = os.environ.get("GITHUB_STEP_SUMMARY")
+    if not path:
+        return
+    try:
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(text)
+    except OSError as e:
+        raise ValueError(f"GITHUB_STEP_SUMMARY: cannot append to {path}: {e.strerror}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    _check_args(args)
+    # Before any episode runs: a bad baseline file costs nothing.
+    baseline = gates.load_baseline(args.baseline) if args.baseline else None
     if args.suite_file:
         suite = load_suite_file(args.suite_file)
     else:
@@ -120,6 +203,9 @@ def run(args: argparse.Namespace) -> int:
         fll_c=args.fll_c,
         algo=args.algo,
         mode=args.mode,
+        safe_load=args.safe_load,
+        net_arch=args.net_arch,
+        activation=args.activation,
     )
     dyn: list[str] = []
     for d in args.dynamics or ["paper"]:
@@ -141,11 +227,25 @@ def run(args: argparse.Namespace) -> int:
         progress=False if args.no_progress else None,
         backend=args.backend,
     )
+    public = public_report(report)
+    result = None
+    if baseline is not None:
+        # A baseline of something else is exit 2 before anything is written.
+        result = gates.gate(
+            baseline,
+            public,
+            alpha=0.05 if args.alpha is None else args.alpha,
+            max_drop=args.max_drop,
+            path=args.baseline,
+        )
     print(format_table(report))
+    if result is not None:
+        print()
+        print(gates.format_gate(result))
     if args.json:
-        Path(args.json).write_text(json.dumps(public_report(report), indent=1) + "\n")
+        gates.write_text_atomic(args.json, json.dumps(public, indent=1) + "\n", "--json")
     if args.markdown:
-        Path(args.markdown).write_text(format_markdown(report))
+        gates.write_text_atomic(args.markdown, format_markdown(report), "--markdown")
     if args.plot:
         for f in plot_report(report, args.plot):
             print(f"wrote {f}")
@@ -161,15 +261,23 @@ def run(args: argparse.Namespace) -> int:
             max_steps=args.max_steps,
         ):
             print(f"wrote {f}")
+    lines = []
     if args.min_success is not None:
         failing = [r for r in report["policies"] if r["metrics"]["success_rate"] < args.min_success]
         if failing:
             what = ", ".join(
                 f"{r['name']} ({r['dynamics']}) {r['metrics']['success_rate']:.3f}" for r in failing
             )
-            print(
-                f"truck-env: success rate below --min-success {args.min_success:g}: {what}",
-                file=sys.stderr,
-            )
-            return 1
-    return 0
+            lines.append(f"success rate below --min-success {args.min_success:g}: {what}")
+    if result is not None:
+        lines += [f"regression: {r.line()}" for r in result.regressions]
+    if args.junit:
+        failures = gates.failure_reasons(public, result, args.min_success)
+        gates.write_text_atomic(args.junit, gates.junit_xml(public, failures, result), "--junit")
+    if args.write_baseline:
+        text = json.dumps(public, indent=1) + "\n"
+        gates.write_text_atomic(args.write_baseline, text, "--write-baseline")
+    _append_summary(gates.summary_markdown(report, result, lines))
+    for line in lines:
+        print(f"truck-env: {line}", file=sys.stderr)
+    return 1 if lines else 0

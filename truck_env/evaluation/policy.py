@@ -65,9 +65,10 @@ def sb3_policy(model: Any, mode: str, name: str, source: dict | None = None) -> 
     return Policy(name, mode, act, "sb3", dict(source or {}))
 
 
-def load_sb3(path: str, algo: str | None, mode: str) -> Policy:
-    """The policy of a saved SB3 model; the algorithm is ``algo`` or the first of
-    PPO, SAC, TD3, A2C, DDPG that loads the file."""
+def load_sb3_model(path: str, algo: str | None) -> tuple[Any, str]:
+    """A saved SB3 model and its algorithm: ``algo`` or the first of PPO, SAC, TD3, A2C,
+    DDPG that loads the file. SB3 unpickles the zip's ``data``: only for files you trust
+    (``safe_model.load_safe`` is the path for the others)."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"model file not found: {p}")
@@ -86,8 +87,17 @@ def load_sb3(path: str, algo: str | None, mode: str) -> Policy:
         except Exception as e:  # noqa: BLE001 - SB3 raises many kinds when the class is wrong
             errors.append(f"{a}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")
             continue
-        return sb3_policy(model, mode, f"model:{p.stem}", {"path": str(p), "algo": a})
+        return model, a
     raise ValueError(f"cannot load {p} as {'/'.join(names)} model: {'; '.join(errors)}")
+
+
+def load_sb3(path: str, algo: str | None, mode: str) -> Policy:
+    """The policy of a saved SB3 model; the algorithm is ``algo`` or the first of
+    PPO, SAC, TD3, A2C, DDPG that loads the file. Loading runs whatever the zip's pickled
+    ``data`` contains: for untrusted files use ``safe_model.load_safe`` (``--safe-load``)."""
+    p = Path(path)
+    model, a = load_sb3_model(path, algo)
+    return sb3_policy(model, mode, f"model:{p.stem}", {"path": str(p), "algo": a})
 
 
 def _load_callable(spec: str, mode: str) -> Policy:
@@ -130,13 +140,26 @@ def resolve_policies(
     fll_t: str | None = None,
     fll_c: str | None = None,
     algo: str | None = None,
-    mode: str = "setpoint",
+    mode: str | None = "setpoint",
+    safe_load: bool = False,
+    net_arch: list[int] | None = None,
+    activation: str | None = None,
 ) -> list[Policy]:
     """Builds the policies in report order: ``compare_with`` (shipped controllers), then
-    ``policies`` (``--fll-t/--fll-c`` apply to fuzzy and flc-t here), then ``models``."""
-    if mode not in ACTION_MODES:
+    ``policies`` (``--fll-t/--fll-c`` apply to fuzzy and flc-t here), then ``models``.
+    With ``safe_load``, every model ``.zip`` is read by ``safe_model.load_safe`` (weights
+    only, architecture from its manifest, ``algo``, ``net_arch``, ``activation`` and an
+    explicit ``mode``); ``mode=None`` means the default, ``setpoint`` (or a safe archive's)."""
+    if mode is not None and mode not in ACTION_MODES:
         raise ValueError(f"unknown mode {mode!r}: allowed {', '.join(ACTION_MODES)}")
     out: list[Policy] = []
+
+    def model(path: str) -> Policy:
+        if safe_load:
+            from truck_env.evaluation.safe_model import load_safe
+
+            return load_safe(path, algo=algo, net_arch=net_arch, activation=activation, mode=mode)
+        return load_sb3(path, algo, mode or "setpoint")
 
     def named(name: str, user: bool) -> Policy:
         if name == "fuzzy-tuned":
@@ -155,9 +178,9 @@ def resolve_policies(
                 p.name = f"{name}[{tag}]"
             return p
         if ":" in name:
-            return _load_callable(name, mode)
+            return _load_callable(name, mode or "setpoint")
         if name.endswith(".zip"):
-            return load_sb3(name, algo, mode)
+            return model(name)
         raise ValueError(
             f"unknown policy {name!r}: allowed fuzzy, fuzzy-tuned, flc-t, module:function or a "
             "model .zip"
@@ -168,7 +191,7 @@ def resolve_policies(
     for name in policies:
         out.append(named(name, user=True))
     for path in models:
-        out.append(load_sb3(path, algo, mode))
+        out.append(model(path))
     seen: dict[str, int] = {}
     for p in out:
         if p.name in seen:

@@ -1,0 +1,44 @@
+"""``truck-env export-safe``: turn a Stable-Baselines3 model zip you trust into the archive
+``truck-env eval --safe-load`` reads (``truck_env.evaluation.safe_model``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from truck_env.config import ACTION_MODES
+from truck_env.evaluation.policy import SB3_ALGOS
+
+
+def add_parser(sub) -> None:
+    x = sub.add_parser(
+        "export-safe",
+        help="write a model's weights and architecture as a safe archive for --safe-load",
+        description="Load a Stable-Baselines3 model zip you trust (SB3 unpickles it) and write "
+        "OUT.zip holding only policy.pth (the policy's state_dict) and manifest.json (algo, "
+        "mode, net_arch, activation, format), which `truck-env eval --model OUT.zip "
+        "--safe-load` reads without unpickling anything.",
+    )
+    x.add_argument("src", metavar="IN.zip", help="the SB3 model (trusted: loading runs it)")
+    x.add_argument("dst", metavar="OUT.zip", help="the safe archive to write")
+    x.add_argument(
+        "--mode",
+        choices=ACTION_MODES,
+        default="setpoint",
+        help="the action mode the model was trained in (setpoint); recorded in the manifest",
+    )
+    x.add_argument(
+        "--algo",
+        choices=SB3_ALGOS,
+        type=str.upper,
+        help="the model's algorithm (default: try PPO, SAC, TD3, A2C, DDPG)",
+    )
+    x.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from truck_env.evaluation.safe_model import export_safe
+
+    manifest = export_safe(args.src, args.dst, mode=args.mode, algo=args.algo)
+    print(f"wrote {args.dst}: {json.dumps(manifest)}")
+    return 0
