@@ -31,7 +31,9 @@ def add_parser(sub) -> None:
         "--algo",
         choices=SB3_ALGOS,
         type=str.upper,
-        help="the model's algorithm (default: try PPO, SAC, TD3, A2C, DDPG)",
+        help="the model's algorithm, recorded in the manifest (default: the first of PPO, SAC, "
+        "TD3, A2C, DDPG that loads it; A2C loads as PPO and DDPG as TD3, which build the same "
+        "policy, so give --algo to record the right name)",
     )
     x.set_defaults(func=run)
 

@@ -241,19 +241,17 @@ def _unpickle_message(e: Exception) -> str:
 
 def load_weights(p: Path, raw: bytes) -> dict[str, Any]:
     """``torch.load(weights_only=True)`` of ``policy.pth``: a dict of tensors, or refused."""
-    import pickle
-
     import torch
 
     try:
         state = torch.load(io.BytesIO(raw), weights_only=True, map_location="cpu")
-    except pickle.UnpicklingError as e:
-        raise _refuse(
-            p, f"policy.pth holds more than tensors (torch.load weights_only: "
-            f"{_unpickle_message(e)})"
-        ) from None  # fmt: skip
     except Exception as e:  # noqa: BLE001 - torch raises many kinds on a bad file
-        raise _refuse(p, f"policy.pth is not a torch file ({_unpickle_message(e)})") from None
+        # pickle.UnpicklingError for anything but tensors and plain containers.
+        raise _refuse(
+            p,
+            "policy.pth is not plain weights: torch.load(weights_only=True) refused it "
+            f"({_unpickle_message(e)})",
+        ) from None
     if not isinstance(state, dict) or not all(
         isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()
     ):
@@ -319,7 +317,7 @@ def export_safe(
     safe archive rebuilds the same policy (same actions on random observations). Returns the
     manifest."""
     import torch
-    from stable_baselines3.common.torch_layers import FlattenExtractor
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
 
     if mode not in ACTION_MODES:
         raise ValueError(f"unknown mode {mode!r}: allowed {', '.join(ACTION_MODES)}")
@@ -341,7 +339,7 @@ def export_safe(
     actor = getattr(policy, "actor", None)
     if getattr(policy, "use_sde", False) or getattr(actor, "use_sde", False):
         raise ValueError(f"{src}: cannot export a policy with use_sde=True")
-    extractors = [m for m in policy.modules() if m.__class__.__name__.endswith("Extractor")]
+    extractors = [m for m in policy.modules() if isinstance(m, BaseFeaturesExtractor)]
     if not all(type(m) is FlattenExtractor for m in extractors):
         raise ValueError(f"{src}: cannot export a policy with a custom features extractor")
     decl["net_arch"] = _check_net_arch(policy.net_arch, a, str(src))
