@@ -10,7 +10,9 @@ Policies (``resolve_policies``):
   ``(n, 1)`` (or ``(n,)``), in action mode ``mode``; an object with SB3's ``predict`` works.
 - a ``.zip`` path (``--model``): a Stable-Baselines3 model, ``predict(obs,
   deterministic=True)``; the algorithm is ``algo`` or the first of PPO, SAC, TD3, A2C, DDPG
-  that loads the file.
+  that loads the file. SB3 unpickles the zip: loading runs whatever it contains. With
+  ``safe_load`` (``--safe-load``) it is read by ``safe_model.load_safe`` instead, weights
+  only, nothing unpickled: the path for untrusted models.
 """
 
 from __future__ import annotations
