@@ -171,6 +171,15 @@ def test_mismatched_baselines_are_refused_naming_the_mismatch(change, what):
     assert what in msg, msg
 
 
+def test_episodes_that_disagree_with_their_suite_are_a_mismatch():
+    c = cases(5)
+    now = report([entry("a", docked(5), c)], c)
+    base = copy.deepcopy(now)
+    base["policies"][0]["episodes"][3]["start"] = [9.0, 100.0, 0.0, 0.0]
+    with pytest.raises(g.BaselineMismatch, match=r"episodes of a \(paper\) start from other"):
+        g.gate(base, now, path="b.json")
+
+
 def test_all_mismatches_in_one_line():
     c = cases(5)
     now = report([entry("a", docked(5), c)], c)

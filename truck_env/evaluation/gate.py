@@ -285,7 +285,13 @@ def gate(
     rows = []
     for r in current["policies"]:
         b = base[(r["name"], r["dynamics"])]
-        c = compare(b, r)
+        try:
+            c = compare(b, r)
+        except ValueError:
+            raise BaselineMismatch(
+                f"baseline {path} does not match this run: the episodes of {r['name']} "
+                f"({r['dynamics']}) start from other cases than its suite's"
+            ) from None
         n = c["n"]
         kb = sum(e["outcome"] == "docked" for e in b["episodes"])
         kc = sum(e["outcome"] == "docked" for e in r["episodes"])
@@ -425,7 +431,7 @@ def junit_xml(
         m = r["metrics"]
         tc = ET.SubElement(
             ts, "testcase", name=f"{r['name']} ({r['dynamics']})",
-            classname=f"truck-env.eval.{suite['name']}", time="0",
+            classname=f"truck-env.eval.{suite['name']}",
         )  # fmt: skip
         lo, hi = m["success_ci95"]
         out = [f"success rate {m['success_rate']:.4f} ({m['successes']}/{m['n']}), "
