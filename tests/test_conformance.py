@@ -208,6 +208,19 @@ def test_vector_step_refuses_a_scalar_for_any_batch_size(n, action):
     envs.step(np.zeros(n))  # the (N,) form is still accepted
 
 
+@pytest.mark.parametrize(
+    "actions", [np.array([[True], [False]]), [None, None], [[0.1], [0.2, 0.3]]]
+)
+def test_vector_step_refuses_what_the_single_env_refuses(actions):
+    # The single env takes numbers only (a bool action is a TypeError); so does the batch.
+    envs = TruckTrailerVectorEnv(2)
+    envs.reset(seed=0)
+    with pytest.raises(TypeError, match=r"actions must be a float array"):
+        envs.step(actions)
+    with pytest.raises(TypeError):
+        TruckTrailerEnv().step(np.array([True]))
+
+
 def test_disabled_autoreset_is_refused_at_construction():
     for mode in (AutoresetMode.DISABLED, "disabled"):
         with pytest.raises(ValueError, match=r"DISABLED is not supported.*NEXT_STEP"):

@@ -151,16 +151,18 @@ class Core:
                 return self.batch.step_alloc(actions)
             except TypeError:
                 pass  # not a contiguous float32/float64 array: convert, then step
-        if np.ndim(actions) == 0:
+        try:
+            a = np.asarray(actions)
+        except (TypeError, ValueError):  # ragged sequences
+            a = None
+        if a is None or a.dtype.kind not in "fiu":  # numbers only, as the single env
+            raise TypeError(f"actions must be a float array, got {actions!r}")
+        if a.ndim == 0:  # before ascontiguousarray, which would make it (1,)
             raise TypeError(
                 f"actions must have shape ({self.n}, 1) or ({self.n},), one per sub-env, got "
                 f"the scalar {actions!r}"
             )
-        try:
-            a = np.ascontiguousarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as e:
-            raise TypeError(f"actions must be a float array, got {actions!r}") from e
-        return self.batch.step_alloc(a)
+        return self.batch.step_alloc(np.ascontiguousarray(a, dtype=np.float64))
 
     def frame(self, i: int) -> np.ndarray:
         """Sub-env ``i`` drawn as ``TruckTrailerEnv.render`` draws it (with its path in the
