@@ -30,6 +30,133 @@ def _slug(s: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", s).strip("_")
 
 
+def _pyplot(flag: str, extra: str):
+    """matplotlib's pyplot on the Agg backend, or a one-line error naming ``flag``."""
+    try:
+        import matplotlib
+    except ImportError:
+        raise ValueError(f"{flag} needs matplotlib: pip install 'truck-env[{extra}]'") from None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def outcome_map_figure(report: dict[str, Any], r: dict[str, Any]):
+    """The outcome map of one result ``r`` of ``report`` as a matplotlib figure: for ``grid``
+    initial x by initial alpha, a panel per initial y, a cell per case coloured by outcome;
+    for other suites a dot per case (initial x by initial alpha)."""
+    plt = _pyplot("--plot", "plot")
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    suite = report["suite"]
+    cases = np.array(suite["cases"], dtype=np.float64).reshape(-1, 4)
+    outcome = [e["outcome"] for e in r["episodes"]]
+    code = np.array([OUTCOMES.index(o) for o in outcome])
+    if suite["name"] == "grid":
+        xs, ys, als = (np.unique(cases[:, i]) for i in range(3))
+        fig, axes = plt.subplots(1, len(ys), figsize=(4.5 * len(ys), 3.6), squeeze=False)
+        cmap = ListedColormap([OUTCOME_COLOURS[o] for o in OUTCOMES])
+        for j, ax in enumerate(axes[0]):
+            img = np.full((len(als), len(xs)), np.nan)
+            for c, (x0, y0, a0, _) in zip(code, cases, strict=True):
+                if y0 == ys[j]:
+                    img[np.searchsorted(als, a0), np.searchsorted(xs, x0)] = c
+            ax.imshow(
+                img, cmap=cmap, vmin=-0.5, vmax=len(OUTCOMES) - 0.5, origin="lower",
+                aspect="auto", extent=(xs[0] - 10, xs[-1] + 10, als[0] - 15, als[-1] + 15),
+            )  # fmt: skip
+            ax.set_xticks(xs)
+            ax.set_yticks(als)
+            ax.set_title(f"initial y = {ys[j]:g}")
+            ax.set_xlabel("initial x")
+        axes[0][0].set_ylabel("initial alpha (deg)")
+    else:
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        ax.scatter(cases[:, 0], cases[:, 2], c=[OUTCOME_COLOURS[o] for o in outcome], s=8)
+        ax.set_xlabel("initial x")
+        ax.set_ylabel("initial alpha (deg)")
+    m = r["metrics"]
+    fig.suptitle(
+        f"{r['name']} on {suite['name']} ({r['dynamics']}): success {m['success_rate']:.3f}"
+    )
+    legend = [Patch(color=OUTCOME_COLOURS[o], label=o) for o in OUTCOMES]
+    fig.legend(handles=legend, loc="lower center", ncol=len(OUTCOMES), fontsize=8)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    return fig
+
+
+def _rig(ax, state, color, trailer_length=8.0, cab_length=2.0, alpha=0.9):
+    """The trailer (from its rear at x, y) and the cab, as two thick segments."""
+    x, y, a, b = state
+    ar, hr = np.radians(a), np.radians(a + b)
+    hx, hy = x + trailer_length * np.sin(ar), y + trailer_length * np.cos(ar)
+    cx, cy = hx + cab_length * np.sin(hr), hy + cab_length * np.cos(hr)
+    ax.plot([x, hx], [y, hy], color=color, lw=3, solid_capstyle="butt", alpha=alpha)
+    ax.plot([hx, cx], [hy, cy], color="black", lw=3, solid_capstyle="butt", alpha=alpha * 0.7)
+
+
+def trajectory_figure(
+    start: Sequence[float],
+    runs: Sequence[tuple[str, np.ndarray, dict[str, Any]]],
+    *,
+    tol_x: float = 3.0,
+    title: str | None = None,
+    size: float = 5.0,
+    legend: bool = True,
+    zoom: bool = False,
+    colours: Sequence[str] | None = None,
+):
+    """One start state's trailer-rear paths as a matplotlib figure: ``runs`` are ``(label,
+    path (k, 2), episode record)``; the rig is drawn at the start (grey) and at each run's end
+    (the run's colour), the dock as the band ``|x| <= tol_x`` under the dock line. The axes
+    show the paper's workspace (x in [-105, 105], y from the dock up) or, with ``zoom``, the
+    paths' bounding box; the workspace's edges (|x| = 100, y = 300) are dashed."""
+    plt = _pyplot("--html", "html")
+    from matplotlib.ticker import MaxNLocator
+
+    colours = list(colours or ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"])
+    fig, ax = plt.subplots(figsize=(size, size))
+    pts = [np.asarray(start[:2], dtype=np.float64)[None, :]]
+    for k, (label, path, e) in enumerate(runs):
+        c = colours[k % len(colours)]
+        fx, _, fa, _ = e["final"]
+        ax.plot(path[:, 0], path[:, 1], color=c, lw=1.6,
+                label=f"{label}: {e['outcome']}, x={fx:.2f}, alpha={fa:.1f}")  # fmt: skip
+        _rig(ax, e["final"], c)
+        pts.append(np.asarray(path, dtype=np.float64).reshape(-1, 2))
+    _rig(ax, start, "0.45")
+    ax.plot([start[0]], [start[1]], "ko", ms=3)
+    ax.axhline(0, color="black", lw=1)
+    ax.fill_between([-tol_x, tol_x], -5, 0, color="tab:green", alpha=0.45, lw=0)
+    for x in (-100, 100):
+        ax.axvline(x, color="0.5", lw=0.8, ls="--")
+    ax.axhline(300, color="0.5", lw=0.8, ls="--")
+    allp = np.concatenate(pts)
+    if zoom:
+        (x0, y0), (x1, y1) = allp.min(axis=0) - 12, allp.max(axis=0) + 12
+        cx, cy, half = (x0 + x1) / 2, (y0 + y1) / 2, max(x1 - x0, y1 - y0, 40) / 2
+        ax.set_xlim(cx - half, cx + half)
+        ax.set_ylim(cy - half, cy + half)
+    else:
+        ax.set_xlim(-105, 105)
+        ax.set_ylim(-8, max(200.0, float(allp[:, 1].max()) + 15))
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.tick_params(labelsize=8)
+    ax.xaxis.set_major_locator(MaxNLocator(6))
+    ax.yaxis.set_major_locator(MaxNLocator(8))
+    if title:
+        ax.set_title(title, fontsize=9)
+    if legend:
+        ax.legend(loc="upper left", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def plot_report(report: dict[str, Any], directory: str | Path) -> list[Path]:
     """Writes pictures of ``report`` to ``directory``; returns the files written.
 
@@ -39,21 +166,12 @@ def plot_report(report: dict[str, Any], directory: str | Path) -> list[Path]:
     x by initial alpha, a panel per initial y, coloured by outcome). Other suites of more than
     12 cases: initial x by initial alpha, a dot per case coloured by outcome.
     """
-    try:
-        import matplotlib
-    except ImportError:
-        raise ValueError("--plot needs matplotlib: pip install 'truck-env[plot]'") from None
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
-    from matplotlib.patches import Patch
-
+    plt = _pyplot("--plot", "plot")
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     written = []
     suite = report["suite"]
     cases = np.array(suite["cases"], dtype=np.float64).reshape(-1, 4)
-    legend = [Patch(color=OUTCOME_COLOURS[o], label=o) for o in OUTCOMES]
     for dyn in report["config"]["dynamics"]:
         rows = [r for r in report["policies"] if r["dynamics"] == dyn]
         small = len(cases) <= 12
@@ -83,36 +201,7 @@ def plot_report(report: dict[str, Any], directory: str | Path) -> list[Path]:
             plt.close(fig)
             written.append(f)
         for r in rows if not small or suite["name"] == "grid" else []:
-            outcome = [e["outcome"] for e in r["episodes"]]
-            code = np.array([OUTCOMES.index(o) for o in outcome])
-            if suite["name"] == "grid":
-                xs, ys, als = (np.unique(cases[:, i]) for i in range(3))
-                fig, axes = plt.subplots(1, len(ys), figsize=(4.5 * len(ys), 3.6), squeeze=False)
-                cmap = ListedColormap([OUTCOME_COLOURS[o] for o in OUTCOMES])
-                for j, ax in enumerate(axes[0]):
-                    img = np.full((len(als), len(xs)), np.nan)
-                    for c, (x0, y0, a0, _) in zip(code, cases, strict=True):
-                        if y0 == ys[j]:
-                            img[np.searchsorted(als, a0), np.searchsorted(xs, x0)] = c
-                    ax.imshow(
-                        img, cmap=cmap, vmin=-0.5, vmax=len(OUTCOMES) - 0.5, origin="lower",
-                        aspect="auto",
-                        extent=(xs[0] - 10, xs[-1] + 10, als[0] - 15, als[-1] + 15),
-                    )  # fmt: skip
-                    ax.set_xticks(xs)
-                    ax.set_yticks(als)
-                    ax.set_title(f"initial y = {ys[j]:g}")
-                    ax.set_xlabel("initial x")
-                axes[0][0].set_ylabel("initial alpha (deg)")
-            else:
-                fig, ax = plt.subplots(figsize=(6, 4.5))
-                ax.scatter(cases[:, 0], cases[:, 2], c=[OUTCOME_COLOURS[o] for o in outcome], s=8)
-                ax.set_xlabel("initial x")
-                ax.set_ylabel("initial alpha (deg)")
-            m = r["metrics"]
-            fig.suptitle(f"{r['name']} on {suite['name']} ({dyn}): success {m['success_rate']:.3f}")
-            fig.legend(handles=legend, loc="lower center", ncol=len(OUTCOMES), fontsize=8)
-            fig.tight_layout(rect=(0, 0.08, 1, 1))
+            fig = outcome_map_figure(report, r)
             f = d / f"outcomes_{_slug(suite['name'])}_{_slug(r['name'])}_{dyn}.png"
             fig.savefig(f, dpi=120)
             plt.close(fig)
