@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from truck_env.config import ACTION_MODES
+from truck_env.evaluation.html import check_html_path, write_html
 from truck_env.evaluation.plots import plot_report, record_videos
 from truck_env.evaluation.policy import SB3_ALGOS, resolve_policies
 from truck_env.evaluation.report import format_markdown, format_table, public_report
@@ -74,6 +75,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
     o = e.add_argument_group("output")
     o.add_argument("--json", metavar="PATH", help="write the JSON report (truck-env/eval/1)")
     o.add_argument("--markdown", metavar="PATH", help="write a Markdown summary")
+    o.add_argument(
+        "--html",
+        metavar="PATH",
+        help="write a self-contained HTML report: tables, success maps, failed cases (needs the "
+        "html extra: jinja2, matplotlib)",
+    )
     o.add_argument("--plot", metavar="DIR", help="write trajectory figures / success maps")
     o.add_argument(
         "--video",
@@ -105,6 +112,8 @@ def run(args: argparse.Namespace) -> int:
     for flag, path in (("--fll-t", args.fll_t), ("--fll-c", args.fll_c)):
         if path is not None and not Path(path).is_file():
             raise FileNotFoundError(f"{flag} file not found: {path}")
+    if args.html:
+        check_html_path(args.html)
     if args.suite_file:
         suite = load_suite_file(args.suite_file)
     else:
@@ -146,6 +155,8 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(public_report(report), indent=1) + "\n")
     if args.markdown:
         Path(args.markdown).write_text(format_markdown(report))
+    if args.html:
+        print(f"wrote {write_html(report, args.html, policies)}")
     if args.plot:
         for f in plot_report(report, args.plot):
             print(f"wrote {f}")
