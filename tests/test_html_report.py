@@ -3,6 +3,13 @@ autoescaped, self-contained, and opened in a real browser (headless Debian Chrom
 selenium and the system chromedriver) to check that it renders, shows the table's numbers, logs
 no console error and loads every image.
 
+Selenium rather than Chromium's own --headless --dump-dom/--screenshot: it hands back the
+console as structured entries (goog:loggingPrefs) instead of lines to pick out of Chromium's
+--enable-logging stderr, it can ask the page itself (img.complete, naturalWidth, SVG boxes,
+the resource timing entries), and one browser serves every page. The system chromedriver comes
+from the same Debian source package as chromium, so their versions always match, and nothing
+is downloaded (SE_OFFLINE).
+
 Chromium, chromedriver and selenium are dev requirements (`.ci/run` installs the first two
 from apt): a missing one fails these tests, except where TRUCK_ENV_NO_DEV_EXTRAS=1 is set,
 where they are skipped with the reason.
