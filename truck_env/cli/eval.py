@@ -11,6 +11,7 @@ from pathlib import Path
 
 from truck_env.config import ACTION_MODES
 from truck_env.evaluation import gate as gates
+from truck_env.evaluation.html import check_html_path, write_html
 from truck_env.evaluation.plots import plot_report, record_videos
 from truck_env.evaluation.policy import SB3_ALGOS, resolve_policies
 from truck_env.evaluation.report import format_markdown, format_table, public_report
@@ -98,6 +99,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
     o = e.add_argument_group("output")
     o.add_argument("--json", metavar="PATH", help="write the JSON report (truck-env/eval/1)")
     o.add_argument("--markdown", metavar="PATH", help="write a Markdown summary")
+    o.add_argument(
+        "--html",
+        metavar="PATH",
+        help="write a self-contained HTML report: tables, success maps, failed cases (needs the "
+        "html extra: jinja2, matplotlib)",
+    )
     o.add_argument("--plot", metavar="DIR", help="write trajectory figures / success maps")
     o.add_argument(
         "--video",
@@ -168,6 +175,8 @@ def _check_args(args: argparse.Namespace) -> None:
         path = getattr(args, flag[2:].replace("-", "_"))
         if path is not None:
             gates.check_output_path(path, flag)
+    if args.html:
+        check_html_path(args.html)
     summary = os.environ.get("GITHUB_STEP_SUMMARY")
     if summary:
         gates.check_output_path(summary, "GITHUB_STEP_SUMMARY")
@@ -246,6 +255,8 @@ def run(args: argparse.Namespace) -> int:
         gates.write_text_atomic(args.json, json.dumps(public, indent=1) + "\n", "--json")
     if args.markdown:
         gates.write_text_atomic(args.markdown, format_markdown(report), "--markdown")
+    if args.html:
+        print(f"wrote {write_html(report, args.html, policies)}")
     if args.plot:
         for f in plot_report(report, args.plot):
             print(f"wrote {f}")
