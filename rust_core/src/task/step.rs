@@ -1,0 +1,272 @@
+//! The per-env step that [`Episode`](super::Episode) and [`crate::batch::Batch`] share: what
+//! an action means under each action mode, the dynamics step judged at the dock line, the
+//! observation and the reset draw.
+
+use rand_chacha::ChaCha8Rng;
+use rand_core::Rng;
+
+use super::{Outcome, ResetRange, TaskConfig};
+use crate::dynamics::{step, wrap_angle, State};
+use crate::error::{Error, Result};
+
+/// Largest steering angle and largest hitch-angle setpoint, degrees (the paper's Table 1).
+pub const MAX_ANGLE_DEG: f64 = 30.0;
+
+/// What the action means.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum ActionMode {
+    /// The action is the steering angle theta.
+    #[default]
+    Steer,
+    /// The action is the hitch-angle setpoint beta'; the inner loop (FLC_C) turns it into
+    /// theta each step.
+    Setpoint,
+    /// The action is beta', set directly and held through the step with theta = 0: the
+    /// paper's "FLC_T alone" run, the trailer treated as a car.
+    Hitch,
+    /// The action is a correction added to FLC_T's beta' (clamped to +-30 degrees in all);
+    /// FLC_C then tracks the sum as in `Setpoint`. A zero action is the fuzzy baseline, so
+    /// learning starts from it.
+    Residual,
+}
+
+impl ActionMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            ActionMode::Steer => "steer",
+            ActionMode::Setpoint => "setpoint",
+            ActionMode::Hitch => "hitch",
+            ActionMode::Residual => "residual",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "steer" => Ok(ActionMode::Steer),
+            "setpoint" => Ok(ActionMode::Setpoint),
+            "hitch" => Ok(ActionMode::Hitch),
+            "residual" => Ok(ActionMode::Residual),
+            other => Err(Error::UnknownName {
+                field: "action_mode",
+                value: other.to_string(),
+                allowed: "'steer', 'setpoint', 'hitch' or 'residual'",
+            }),
+        }
+    }
+}
+
+/// The inner loop of `setpoint` mode: hitch-angle error gamma (degrees) to steering theta
+/// (degrees). FLC_C implements it; so can any user controller.
+pub trait SetpointTracker: Send + Sync {
+    fn theta_deg(&self, gamma_deg: f64) -> f64;
+
+    /// The reference setpoint beta' (degrees) for a rig at `x` with heading `alpha_deg`, which
+    /// `Residual` mode corrects. `None` (the default) for a tracker without one.
+    fn reference_deg(&self, _x: f64, _alpha_deg: f64) -> Option<f64> {
+        None
+    }
+}
+
+impl SetpointTracker for crate::control::FlcC {
+    #[inline]
+    fn theta_deg(&self, gamma_deg: f64) -> f64 {
+        crate::control::FlcC::theta_deg(self, gamma_deg)
+    }
+}
+
+/// The whole cascade as an inner loop: FLC_C tracks, FLC_T gives `Residual` mode its
+/// reference.
+impl SetpointTracker for crate::control::Cascade {
+    #[inline]
+    fn theta_deg(&self, gamma_deg: f64) -> f64 {
+        crate::control::Cascade::theta_deg(self, gamma_deg)
+    }
+
+    #[inline]
+    fn reference_deg(&self, x: f64, alpha_deg: f64) -> Option<f64> {
+        Some(self.beta_ref_deg(x, alpha_deg))
+    }
+}
+
+/// Checks that `tracker` can serve `mode`: `Setpoint` needs an inner loop, `Residual` one
+/// with a reference (FLC_T).
+pub fn check_tracker(mode: ActionMode, tracker: Option<&dyn SetpointTracker>) -> Result<()> {
+    match (mode, tracker) {
+        (ActionMode::Setpoint, None) => Err(Error::EpisodeState(
+            "action_mode 'setpoint' needs an inner controller (FLC_C)",
+        )),
+        (ActionMode::Residual, t) if t.and_then(|t| t.reference_deg(0.0, 0.0)).is_none() => {
+            Err(Error::EpisodeState(
+                "action_mode 'residual' needs a reference controller (FLC_T) and FLC_C",
+            ))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// What a (clipped, scaled) action means for a rig in state `s`: the steering angle theta
+/// (degrees) and, in `Hitch` mode, the hitch angle forced before the step (radians).
+#[inline(always)]
+pub fn controls(
+    mode: ActionMode,
+    tracker: Option<&dyn SetpointTracker>,
+    s: &State,
+    action_deg: f64,
+) -> (f64, Option<f64>) {
+    let track = |beta_ref: f64| {
+        let gamma = beta_ref - s.beta.to_degrees();
+        let theta = tracker.map_or(0.0, |t| t.theta_deg(gamma));
+        let theta = if theta.is_finite() { theta } else { 0.0 };
+        (theta.clamp(-MAX_ANGLE_DEG, MAX_ANGLE_DEG), None)
+    };
+    match mode {
+        ActionMode::Steer => (action_deg, None),
+        ActionMode::Hitch => (0.0, Some(action_deg.to_radians())),
+        ActionMode::Setpoint => track(action_deg),
+        ActionMode::Residual => {
+            let reference = tracker
+                .and_then(|t| t.reference_deg(s.x, s.alpha.to_degrees()))
+                .unwrap_or(0.0);
+            track((reference + action_deg).clamp(-MAX_ANGLE_DEG, MAX_ANGLE_DEG))
+        }
+    }
+}
+
+/// Scales a normalised action to degrees: clipped to [-1, 1], times 30. Errors on NaN/inf.
+#[inline]
+pub fn action_to_deg(action: f64) -> Result<f64> {
+    if !action.is_finite() {
+        return Err(Error::NonFiniteAction(action));
+    }
+    Ok(action.clamp(-1.0, 1.0) * MAX_ANGLE_DEG)
+}
+
+/// Length of the observation vector.
+pub const OBS_DIM: usize = 4;
+/// Observations are clipped to `[-OBS_BOUND, OBS_BOUND]`.
+pub const OBS_BOUND: f32 = 2.0;
+
+/// The normalised observation: `[x / x_limit, 2 y / y_max - 1, alpha / 180, beta / jackknife]`
+/// (angles in degrees), each in [-1, 1] inside the workspace and clipped to [-2, 2] (only a
+/// terminal step can leave [-1, 1], and only by one step's travel).
+#[inline]
+pub fn observe(cfg: &TaskConfig, s: &State) -> [f32; OBS_DIM] {
+    // Reciprocals rather than divisions (see `potential`); a loop over many states computes
+    // them once.
+    let o = [
+        s.x * (1.0 / cfg.x_limit),
+        2.0 * s.y * (1.0 / cfg.y_max) - 1.0,
+        s.alpha.to_degrees() * (1.0 / 180.0),
+        s.beta.to_degrees() * (1.0 / cfg.jackknife_deg),
+    ];
+    o.map(|v| (v as f32).clamp(-OBS_BOUND, OBS_BOUND))
+}
+
+/// Advances `s` by one step of steering `theta` (radians), optionally with beta forced first
+/// (hitch mode), and judges the result. Returns the new state (at the dock-line crossing when
+/// the rear reached `y <= 0`) and the outcome of this step, ignoring the step limit.
+#[inline]
+pub fn advance(cfg: &TaskConfig, s: &State, theta: f64, hitch: Option<f64>) -> (State, Outcome) {
+    let s0 = start_of_step(s, hitch);
+    judge(cfg, &s0, step(cfg.model, &cfg.params, &s0, theta))
+}
+
+/// The state a step starts from: `s`, with beta forced to `hitch` in hitch mode.
+#[inline(always)]
+pub fn start_of_step(s: &State, hitch: Option<f64>) -> State {
+    let mut s0 = *s;
+    if let Some(b) = hitch {
+        s0.beta = b;
+    }
+    s0
+}
+
+/// Judges the step from `s0` to `s1` (the second half of [`advance`]): the state to keep
+/// (interpolated to the dock-line crossing when `s1.y <= 0`) and this step's outcome.
+#[inline]
+pub fn judge(cfg: &TaskConfig, s0: &State, s1: State) -> (State, Outcome) {
+    if s1.y <= 0.0 {
+        // Judge at the crossing, interpolating within the step.
+        let f = s0.y / (s0.y - s1.y);
+        let c = State {
+            x: s0.x + f * (s1.x - s0.x),
+            y: 0.0,
+            alpha: wrap_angle(s0.alpha + f * wrap_angle(s1.alpha - s0.alpha)),
+            beta: s0.beta + f * (s1.beta - s0.beta),
+        };
+        let docked =
+            c.x.abs() <= cfg.tolerance.x && c.alpha.abs().to_degrees() <= cfg.tolerance.alpha_deg;
+        let o = if docked {
+            Outcome::Docked
+        } else {
+            Outcome::Missed
+        };
+        return (c, o);
+    }
+    if s1.beta.abs().to_degrees() > cfg.jackknife_deg {
+        return (s1, Outcome::Jackknifed);
+    }
+    if s1.x.abs() > cfg.x_limit || s1.y > cfg.y_max {
+        return (s1, Outcome::OutOfBounds);
+    }
+    (s1, Outcome::Running)
+}
+
+/// Draws a uniform f64 in [lo, hi] from 53 random bits (value-stable across crate versions).
+#[inline]
+fn uniform(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64)) -> f64 {
+    let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+    lo + (hi - lo) * u
+}
+
+/// Draws an initial state (degrees in, radians out) from `range`.
+pub fn sample_state(rng: &mut ChaCha8Rng, range: &ResetRange) -> State {
+    let x = uniform(rng, range.x);
+    let y = uniform(rng, range.y);
+    let a = uniform(rng, range.alpha_deg);
+    let b = uniform(rng, range.beta_deg);
+    let mut s = State::from_degrees(x, y, a, b);
+    s.alpha = wrap_angle(s.alpha); // unchanged inside (-180, 180]
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::Tolerance;
+
+    #[test]
+    fn crossing_is_interpolated_for_x() {
+        // alpha = 45 deg: each step moves x and y by -cos(45); crossing x is linear in the step.
+        let cfg = TaskConfig::default();
+        let s = State::from_degrees(3.2, 0.5, 45.0, 0.0);
+        let (c, o) = advance(&cfg, &s, 0.0, None);
+        assert_eq!(c.y, 0.0);
+        assert!((c.x - 2.7).abs() < 1e-12, "{}", c.x);
+        // |alpha| = 45 > 10: missed although x is inside 3.
+        assert_eq!(o, Outcome::Missed);
+        let cfg = TaskConfig {
+            tolerance: Tolerance {
+                x: 3.0,
+                alpha_deg: 45.0,
+            },
+            ..cfg
+        };
+        assert_eq!(advance(&cfg, &s, 0.0, None).1, Outcome::Docked);
+    }
+
+    #[test]
+    fn jackknife_and_out_of_bounds() {
+        let cfg = TaskConfig::default();
+        let s = State::from_degrees(0.0, 100.0, 0.0, 89.0);
+        let (_, o) = advance(&cfg, &s, 30f64.to_radians(), None);
+        assert_eq!(o, Outcome::Jackknifed);
+        let s = State::from_degrees(99.9, 100.0, 90.0, 0.0);
+        // alpha = 90 deg reversing moves x by -1: inside; -90 moves it out.
+        assert_eq!(advance(&cfg, &s, 0.0, None).1, Outcome::Running);
+        let s = State::from_degrees(99.9, 100.0, -90.0, 0.0);
+        assert_eq!(advance(&cfg, &s, 0.0, None).1, Outcome::OutOfBounds);
+        let s = State::from_degrees(0.0, 299.5, 180.0, 0.0);
+        assert_eq!(advance(&cfg, &s, 0.0, None).1, Outcome::OutOfBounds);
+    }
+}
