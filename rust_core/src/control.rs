@@ -9,10 +9,14 @@
 //!   +-30 degrees.
 //! - [`Cascade`]: FLC_T then FLC_C, from a [`State`] (radians) to `theta` (radians), ready for
 //!   [`crate::dynamics::step`].
+//! - [`tracker_for`]: the inner loop (a [`SetpointTracker`]) that an action mode steps with.
+
+use std::sync::Arc;
 
 use crate::dynamics::{wrap_angle, State};
 use crate::error::{Error, Result};
 use crate::fuzzy::Engine;
+use crate::task::{ActionMode, SetpointTracker};
 
 /// The default FLC_T definition (FLL).
 pub const FLC_T_FLL: &str = include_str!("../controllers/flc_t.fll");
@@ -164,6 +168,52 @@ impl Cascade {
     }
 }
 
+impl SetpointTracker for FlcC {
+    #[inline]
+    fn theta_deg(&self, gamma_deg: f64) -> f64 {
+        FlcC::theta_deg(self, gamma_deg)
+    }
+}
+
+/// The whole cascade as an inner loop: FLC_C tracks, FLC_T gives `Residual` mode its
+/// reference.
+impl SetpointTracker for Cascade {
+    #[inline]
+    fn theta_deg(&self, gamma_deg: f64) -> f64 {
+        Cascade::theta_deg(self, gamma_deg)
+    }
+
+    #[inline]
+    fn reference_deg(&self, x: f64, alpha_deg: f64) -> Option<f64> {
+        Some(self.beta_ref_deg(x, alpha_deg))
+    }
+}
+
+/// The inner loop for `mode`: FLC_C (the default one, or the one read from `flc_c_fll` if
+/// given) in `Setpoint` mode; the default FLC_T with that FLC_C in `Residual` mode (FLC_T
+/// gives the reference the action corrects); none otherwise, and then `flc_c_fll` is not read.
+/// Errors: `flc_c_fll` is not FLL, or not an engine of FLC_C's shape.
+pub fn tracker_for(
+    mode: ActionMode,
+    flc_c_fll: Option<&str>,
+) -> Result<Option<Arc<dyn SetpointTracker>>> {
+    if !matches!(mode, ActionMode::Setpoint | ActionMode::Residual) {
+        return Ok(None);
+    }
+    let flc_c = match flc_c_fll {
+        None => FlcC::default(),
+        Some(text) => FlcC::new(Engine::from_fll(text)?)?,
+    };
+    Ok(Some(if mode == ActionMode::Residual {
+        Arc::new(Cascade {
+            flc_t: FlcT::default(),
+            flc_c,
+        })
+    } else {
+        Arc::new(flc_c)
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -200,6 +250,58 @@ mod tests {
         assert!(c.theta_deg(1e9) <= 30.0 && c.theta_deg(-1e9) >= -30.0);
         // Alpha wraps: 190 degrees is -170.
         assert!((c.beta_ref_deg(10.0, 190.0) - c.beta_ref_deg(10.0, -170.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn tracker_for_each_action_mode() {
+        use crate::task::check_tracker;
+        // No inner loop where the action is theta or beta itself; the FLL is not even read.
+        for mode in [ActionMode::Steer, ActionMode::Hitch] {
+            assert!(tracker_for(mode, None).unwrap().is_none());
+            assert!(tracker_for(mode, Some("not FLL")).unwrap().is_none());
+        }
+        let (flc_t, flc_c) = (FlcT::default(), FlcC::default());
+        let gammas = [-50.0, -7.5, 0.0, 3.0, 42.0];
+        // Setpoint: the default FLC_C, without a reference.
+        let t = tracker_for(ActionMode::Setpoint, None).unwrap().unwrap();
+        for g in gammas {
+            assert_eq!(t.theta_deg(g).to_bits(), flc_c.theta_deg(g).to_bits());
+        }
+        assert_eq!(t.reference_deg(10.0, 20.0), None);
+        // Residual: FLC_C tracks, the default FLC_T is the reference.
+        let t = tracker_for(ActionMode::Residual, None).unwrap().unwrap();
+        for g in gammas {
+            assert_eq!(t.theta_deg(g).to_bits(), flc_c.theta_deg(g).to_bits());
+        }
+        for (x, a) in [(0.0, 0.0), (50.0, -30.0), (-80.0, 170.0)] {
+            let want = flc_t.beta_ref_deg(x, a);
+            assert_eq!(
+                t.reference_deg(x, a).map(f64::to_bits),
+                Some(want.to_bits())
+            );
+        }
+        // Whatever it returns serves its mode.
+        for mode in [
+            ActionMode::Steer,
+            ActionMode::Setpoint,
+            ActionMode::Hitch,
+            ActionMode::Residual,
+        ] {
+            check_tracker(mode, tracker_for(mode, None).unwrap().as_deref()).unwrap();
+        }
+        // A given FLC_C is used in both modes; the FLL's own errors come through.
+        for mode in [ActionMode::Setpoint, ActionMode::Residual] {
+            let t = tracker_for(mode, Some(FLC_C_FLL)).unwrap().unwrap();
+            assert_eq!(t.theta_deg(12.0).to_bits(), flc_c.theta_deg(12.0).to_bits());
+            assert!(matches!(
+                tracker_for(mode, Some("Engine: E\nbogus")),
+                Err(Error::Fll { .. })
+            ));
+            assert!(matches!(
+                tracker_for(mode, Some(FLC_T_FLL)),
+                Err(Error::Engine(_))
+            ));
+        }
     }
 
     /// Item 6 of the brief: the exact centroid against a fine-grid numeric one, on 1000

@@ -3,20 +3,16 @@
 //! Thin: argument conversion, errors to `ValueError`, arrays out. All per-step work happens in
 //! the pure-Rust modules.
 
-use std::sync::Arc;
-
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-use crate::control::{Cascade, FlcC, FlcT};
+use crate::control::tracker_for;
 use crate::dynamics::{Model, Params, State};
 use crate::error::Error;
-use crate::fuzzy::Engine;
 use crate::task::{
-    observe, ActionMode, Episode, Outcome, ResetRange, SetpointTracker, Snapshot, TaskConfig,
-    Tolerance, OBS_DIM,
+    observe, ActionMode, Episode, Outcome, ResetRange, Snapshot, TaskConfig, Tolerance, OBS_DIM,
 };
 
 pub(crate) fn to_py(e: Error) -> PyErr {
@@ -140,36 +136,13 @@ pub struct PyEpisode {
     ep: Episode,
 }
 
-/// The inner loop for `mode`: FLC_C (the default one, or `flc_c_fll` if given) in `setpoint`
-/// mode; the default FLC_T with that FLC_C in `residual` mode; nothing otherwise.
-pub(crate) fn tracker_for(
-    mode: ActionMode,
-    flc_c_fll: Option<&str>,
-) -> PyResult<Option<Arc<dyn SetpointTracker>>> {
-    if !matches!(mode, ActionMode::Setpoint | ActionMode::Residual) {
-        return Ok(None);
-    }
-    let flc_c = match flc_c_fll {
-        None => FlcC::default(),
-        Some(text) => FlcC::new(Engine::from_fll(text).map_err(to_py)?).map_err(to_py)?,
-    };
-    Ok(Some(if mode == ActionMode::Residual {
-        Arc::new(Cascade {
-            flc_t: FlcT::default(),
-            flc_c,
-        })
-    } else {
-        Arc::new(flc_c)
-    }))
-}
-
 #[pymethods]
 impl PyEpisode {
     #[new]
     #[pyo3(signature = (config, action_mode = "steer", flc_c_fll = None))]
     fn new(config: &PyTaskConfig, action_mode: &str, flc_c_fll: Option<&str>) -> PyResult<Self> {
         let mode = ActionMode::from_name(action_mode).map_err(to_py)?;
-        let tracker = tracker_for(mode, flc_c_fll)?;
+        let tracker = tracker_for(mode, flc_c_fll).map_err(to_py)?;
         let ep = Episode::new(config.cfg, mode, tracker).map_err(to_py)?;
         Ok(PyEpisode { ep })
     }

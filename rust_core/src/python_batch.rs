@@ -12,9 +12,10 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
 
 use crate::batch::{Autoreset, Batch, BatchSnapshot, Outputs};
+use crate::control::tracker_for;
 use crate::dynamics::State;
 use crate::error::Error;
-use crate::python::{to_py, tracker_for, PyTaskConfig};
+use crate::python::{to_py, PyTaskConfig};
 use crate::task::{ActionMode, Outcome, OBS_DIM};
 
 /// N episodes stepped in one call, with autoreset.
@@ -77,7 +78,7 @@ impl PyBatch {
             num_envs,
             mode,
             auto,
-            tracker_for(mode, flc_c_fll)?,
+            tracker_for(mode, flc_c_fll).map_err(to_py)?,
         )
         .map_err(to_py)?;
         Ok(PyBatch {

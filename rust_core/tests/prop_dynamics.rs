@@ -15,17 +15,14 @@
 //! `step_in_range` (the batch's vectorised form) gives the same bits as `step`.
 
 use std::f64::consts::PI;
-use std::sync::Arc;
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
-use truck_core::control::FlcC;
+use truck_core::control::tracker_for;
 use truck_core::dynamics::{
     step, step_in_range, wrap_angle, wrap_angle_near, Model, Params, State,
 };
-use truck_core::task::{
-    observe, ActionMode, Episode, Outcome, SetpointTracker, StepResult, TaskConfig, OBS_BOUND,
-};
+use truck_core::task::{observe, ActionMode, Episode, Outcome, StepResult, TaskConfig, OBS_BOUND};
 use truck_core::Error;
 
 const CASES: u32 = 256;
@@ -100,10 +97,7 @@ fn config() -> impl Strategy<Value = TaskConfig> {
 }
 
 fn episode(cfg: TaskConfig, mode: ActionMode) -> Episode {
-    let tracker: Option<Arc<dyn SetpointTracker>> = match mode {
-        ActionMode::Setpoint => Some(Arc::new(FlcC::default())),
-        _ => None,
-    };
+    let tracker = tracker_for(mode, None).expect("the default controllers are valid");
     Episode::new(cfg, mode, tracker).expect("generated configs are valid")
 }
 

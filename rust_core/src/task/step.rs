@@ -67,27 +67,6 @@ pub trait SetpointTracker: Send + Sync {
     }
 }
 
-impl SetpointTracker for crate::control::FlcC {
-    #[inline]
-    fn theta_deg(&self, gamma_deg: f64) -> f64 {
-        crate::control::FlcC::theta_deg(self, gamma_deg)
-    }
-}
-
-/// The whole cascade as an inner loop: FLC_C tracks, FLC_T gives `Residual` mode its
-/// reference.
-impl SetpointTracker for crate::control::Cascade {
-    #[inline]
-    fn theta_deg(&self, gamma_deg: f64) -> f64 {
-        crate::control::Cascade::theta_deg(self, gamma_deg)
-    }
-
-    #[inline]
-    fn reference_deg(&self, x: f64, alpha_deg: f64) -> Option<f64> {
-        Some(self.beta_ref_deg(x, alpha_deg))
-    }
-}
-
 /// Checks that `tracker` can serve `mode`: `Setpoint` needs an inner loop, `Residual` one
 /// with a reference (FLC_T).
 pub fn check_tracker(mode: ActionMode, tracker: Option<&dyn SetpointTracker>) -> Result<()> {
