@@ -1,5 +1,6 @@
 //! The crate's one error type. Every fallible public function returns `Result<T, Error>`;
-//! the Python bindings turn each variant into a `ValueError` carrying the same message.
+//! the Python bindings turn each variant into a `ValueError` carrying the same message, except
+//! [`Error::EpisodeState`], which becomes a `RuntimeError`.
 
 use thiserror::Error;
 
@@ -18,6 +19,13 @@ pub enum Error {
         field: &'static str,
         value: String,
         allowed: &'static str,
+    },
+    /// A setting that the others rule out, such as an action mode without the controller it
+    /// needs; `field` names the setting.
+    #[error("{field} {message}")]
+    Incompatible {
+        field: &'static str,
+        message: &'static str,
     },
     /// An action that is NaN or infinite.
     #[error("action must be finite, got {0}")]

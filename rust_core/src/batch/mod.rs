@@ -757,6 +757,7 @@ mod tests {
         let e = Episode::new(cfg(), ActionMode::Setpoint, None).unwrap_err();
         let b = Batch::new(cfg(), 4, ActionMode::Setpoint, Autoreset::NextStep, None).unwrap_err();
         assert_eq!(e, b);
+        assert!(matches!(b, Error::Incompatible { .. }), "{b:?}");
         assert!(Batch::new(cfg(), 0, ActionMode::Steer, Autoreset::NextStep, None).is_err());
         assert!(Autoreset::from_name("sometimes").is_err());
         assert_eq!(

@@ -68,16 +68,19 @@ pub trait SetpointTracker: Send + Sync {
 }
 
 /// Checks that `tracker` can serve `mode`: `Setpoint` needs an inner loop, `Residual` one
-/// with a reference (FLC_T).
+/// with a reference (FLC_T). Otherwise a configuration error ([`Error::Incompatible`], naming
+/// `action_mode`).
 pub fn check_tracker(mode: ActionMode, tracker: Option<&dyn SetpointTracker>) -> Result<()> {
     match (mode, tracker) {
-        (ActionMode::Setpoint, None) => Err(Error::EpisodeState(
-            "action_mode 'setpoint' needs an inner controller (FLC_C)",
-        )),
+        (ActionMode::Setpoint, None) => Err(Error::Incompatible {
+            field: "action_mode",
+            message: "'setpoint' needs an inner controller (FLC_C)",
+        }),
         (ActionMode::Residual, t) if t.and_then(|t| t.reference_deg(0.0, 0.0)).is_none() => {
-            Err(Error::EpisodeState(
-                "action_mode 'residual' needs a reference controller (FLC_T) and FLC_C",
-            ))
+            Err(Error::Incompatible {
+                field: "action_mode",
+                message: "'residual' needs a reference controller (FLC_T) and FLC_C",
+            })
         }
         _ => Ok(()),
     }
@@ -213,6 +216,53 @@ pub fn sample_state(rng: &mut ChaCha8Rng, range: &ResetRange) -> State {
 mod tests {
     use super::*;
     use crate::task::Tolerance;
+
+    /// A mode without the controller it needs is a configuration error naming the field (a
+    /// `ValueError` in Python), not an episode-state one (a `RuntimeError`), with the same
+    /// messages as ever.
+    #[test]
+    fn a_mode_without_its_controller_is_a_config_error() {
+        struct NoRef;
+        impl SetpointTracker for NoRef {
+            fn theta_deg(&self, gamma: f64) -> f64 {
+                gamma
+            }
+        }
+        let cases: [(ActionMode, Option<&dyn SetpointTracker>, &str); 3] = [
+            (
+                ActionMode::Setpoint,
+                None,
+                "action_mode 'setpoint' needs an inner controller (FLC_C)",
+            ),
+            (
+                ActionMode::Residual,
+                None,
+                "action_mode 'residual' needs a reference controller (FLC_T) and FLC_C",
+            ),
+            (
+                ActionMode::Residual,
+                Some(&NoRef),
+                "action_mode 'residual' needs a reference controller (FLC_T) and FLC_C",
+            ),
+        ];
+        for (mode, tracker, message) in cases {
+            let err = check_tracker(mode, tracker).unwrap_err();
+            assert!(
+                matches!(
+                    err,
+                    Error::Incompatible {
+                        field: "action_mode",
+                        ..
+                    }
+                ),
+                "{err:?}"
+            );
+            assert_eq!(err.to_string(), message);
+        }
+        assert!(check_tracker(ActionMode::Setpoint, Some(&NoRef)).is_ok());
+        assert!(check_tracker(ActionMode::Steer, None).is_ok());
+        assert!(check_tracker(ActionMode::Hitch, None).is_ok());
+    }
 
     #[test]
     fn crossing_is_interpolated_for_x() {
