@@ -12,10 +12,6 @@ pub mod task;
 
 #[cfg(feature = "python")]
 mod python;
-#[cfg(feature = "python")]
-mod python_batch;
-#[cfg(feature = "python")]
-mod python_fuzzy;
 
 pub use dynamics::{step, wrap_angle, Model, Params, State};
 pub use error::{Error, Result};

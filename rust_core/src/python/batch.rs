@@ -1,4 +1,4 @@
-//! pyo3 bindings of the batch core (`batch.rs`). Compiled only with the `python` feature.
+//! `Batch`: the batch core (`crate::batch`) from Python.
 //!
 //! `Batch.step` borrows numpy arrays the caller owns (no copies, no allocation per step) and
 //! releases the GIL while the Rust loop runs.
@@ -11,11 +11,12 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
 
+use super::config::PyTaskConfig;
+use super::convert::{not_contiguous, py_shape, rw1, rw2, to_py};
 use crate::batch::{Autoreset, Batch, BatchSnapshot, Outputs};
 use crate::control::tracker_for;
 use crate::dynamics::State;
 use crate::error::Error;
-use crate::python::{to_py, PyTaskConfig};
 use crate::task::{ActionMode, Outcome, OBS_DIM};
 
 /// N episodes stepped in one call, with autoreset.
@@ -24,38 +25,6 @@ pub struct PyBatch {
     batch: Batch,
     /// Reused to widen float32 actions without allocating per step.
     scratch: Vec<f64>,
-}
-
-fn not_contiguous(name: &str) -> PyErr {
-    PyValueError::new_err(format!("{name} must be a C-contiguous numpy array"))
-}
-
-fn rw1<'a, T: numpy::Element>(
-    name: &str,
-    a: &'a mut Option<PyReadwriteArray1<'_, T>>,
-) -> PyResult<Option<&'a mut [T]>> {
-    match a {
-        Some(a) => Ok(Some(a.as_slice_mut().map_err(|_| not_contiguous(name))?)),
-        None => Ok(None),
-    }
-}
-
-fn rw2<'a, T: numpy::Element>(
-    name: &str,
-    a: &'a mut Option<PyReadwriteArray2<'_, T>>,
-) -> PyResult<Option<&'a mut [T]>> {
-    match a {
-        Some(a) => {
-            if a.shape()[1] != 4 {
-                return Err(PyValueError::new_err(format!(
-                    "{name} must have shape (num_envs, 4), got {:?}",
-                    a.shape()
-                )));
-            }
-            Ok(Some(a.as_slice_mut().map_err(|_| not_contiguous(name))?))
-        }
-        None => Ok(None),
-    }
 }
 
 #[pymethods]
@@ -498,24 +467,4 @@ impl PyBatch {
             })
             .map_err(to_py)
     }
-}
-
-/// A shape as Python writes it: `(3,)`, `(3, 1)`, `()`.
-fn py_shape(shape: &[usize]) -> String {
-    match shape {
-        [d] => format!("({d},)"),
-        _ => format!(
-            "({})",
-            shape
-                .iter()
-                .map(|d| d.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    }
-}
-
-pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyBatch>()?;
-    Ok(())
 }

@@ -1,20 +1,19 @@
-//! pyo3 bindings of the fuzzy engine and the cascade policies. Compiled only with the
-//! `python` feature.
+//! `Engine` and `FuzzyPolicy`: the fuzzy engine and the cascade policy from Python.
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+use super::convert::to_py;
 use crate::control::{default_flc_c, default_flc_t, FlcC, FlcT};
 use crate::fuzzy::Engine;
-use crate::python::to_py;
 use crate::task::MAX_ANGLE_DEG;
 
 /// A Mamdani engine read from FLL.
 #[pyclass(module = "truck_env._core", name = "Engine", frozen)]
 #[derive(Clone)]
 pub struct PyEngine {
-    pub engine: Engine,
+    engine: Engine,
 }
 
 fn check_columns(engine: &Engine, inputs: &PyReadonlyArray2<'_, f64>) -> PyResult<()> {
@@ -236,10 +235,4 @@ impl PyFuzzyPolicy {
         let arr = PyArray1::from_vec(py, out);
         arr.reshape([n, 1])
     }
-}
-
-pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyEngine>()?;
-    m.add_class::<PyFuzzyPolicy>()?;
-    Ok(())
 }

@@ -1,0 +1,35 @@
+//! The pyo3 module `truck_env._core`, as `truck_env/_core.pyi` describes it. Compiled only
+//! with the cargo feature `python`.
+//!
+//! Thin: argument conversion, errors to `ValueError`, arrays out. All per-step work happens in
+//! the pure-Rust modules. One submodule per class of the stub; besides the crate, they import
+//! only `convert` and `config` (no cycles):
+//! - `convert`: numpy buffers and shapes, crate errors to Python exceptions;
+//! - `config`: `TaskConfig`;
+//! - `episode`: `Episode`;
+//! - `batch`: `Batch`;
+//! - `fuzzy`: `Engine` and `FuzzyPolicy`.
+
+mod batch;
+mod config;
+mod convert;
+mod episode;
+mod fuzzy;
+
+use pyo3::prelude::*;
+
+use crate::task::{MAX_ANGLE_DEG, OBS_DIM};
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<config::PyTaskConfig>()?;
+    m.add_class::<episode::PyEpisode>()?;
+    m.add("OBS_DIM", OBS_DIM)?;
+    m.add("MAX_ANGLE_DEG", MAX_ANGLE_DEG)?;
+    m.add("BATCH_KERNEL", crate::batch::kernel_isa())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<batch::PyBatch>()?;
+    m.add_class::<fuzzy::PyEngine>()?;
+    m.add_class::<fuzzy::PyFuzzyPolicy>()?;
+    Ok(())
+}
