@@ -27,6 +27,36 @@ pub struct PyBatch {
     scratch: Vec<f64>,
 }
 
+/// Actions as numpy holds them: float64 is stepped in place, float32 widened first.
+enum Actions<'a> {
+    F64(&'a [f64]),
+    F32(&'a [f32]),
+}
+
+impl PyBatch {
+    /// The step behind both `step` (caller-owned buffers) and `step_alloc` (new arrays), once
+    /// each has checked its arguments its own way: float32 actions are widened into the
+    /// scratch buffer (no allocation once it is large enough), then every env is stepped with
+    /// the GIL released.
+    fn step_into(
+        &mut self,
+        py: Python<'_>,
+        actions: Actions<'_>,
+        out: Outputs<'_>,
+    ) -> PyResult<()> {
+        let acts: &[f64] = match actions {
+            Actions::F64(a) => a,
+            Actions::F32(a) => {
+                self.scratch.clear();
+                self.scratch.extend(a.iter().map(|&v| v as f64));
+                &self.scratch
+            }
+        };
+        let batch = &mut self.batch;
+        py.detach(move || batch.step(acts, out)).map_err(to_py)
+    }
+}
+
 #[pymethods]
 impl PyBatch {
     #[new]
@@ -166,19 +196,19 @@ impl PyBatch {
         mut final_state: Option<PyReadwriteArray2<'_, f64>>,
         mut final_steps: Option<PyReadwriteArray1<'_, i64>>,
     ) -> PyResult<()> {
-        // Actions: f64 borrowed as is; f32 widened into the scratch buffer.
-        let a64: Option<PyReadonlyArray1<'_, f64>>;
-        let mut a32_used = false;
-        if let Ok(a) = actions.cast::<numpy::PyArray1<f64>>() {
-            a64 = Some(a.readonly());
-        } else if let Ok(a) = actions.cast::<numpy::PyArray2<f64>>() {
-            a64 = Some(
-                a.reshape([a.len()])
-                    .map_err(|_| PyValueError::new_err("actions must have shape (num_envs,)"))?
-                    .readonly(),
-            );
+        // Actions: float64 borrowed as is, float32 widened by `step_into`.
+        let ro64: PyReadonlyArray1<'_, f64>;
+        let ro32: PyReadonlyArray1<'_, f32>;
+        let acts = if let Ok(a) = actions.cast::<PyArray1<f64>>() {
+            ro64 = a.readonly();
+            Actions::F64(ro64.as_slice().map_err(|_| not_contiguous("actions"))?)
+        } else if let Ok(a) = actions.cast::<PyArray2<f64>>() {
+            ro64 = a
+                .reshape([a.len()])
+                .map_err(|_| PyValueError::new_err("actions must have shape (num_envs,)"))?
+                .readonly();
+            Actions::F64(ro64.as_slice().map_err(|_| not_contiguous("actions"))?)
         } else {
-            a64 = None;
             let arr = actions
                 .cast::<numpy::PyUntypedArray>()
                 .map_err(|_| PyValueError::new_err("actions must be a numpy array"))?;
@@ -189,23 +219,11 @@ impl PyBatch {
                 )));
             }
             let flat = arr.call_method1("reshape", (-1,))?;
-            let a32 = flat.cast::<numpy::PyArray1<f32>>().map_err(|_| {
+            let a32 = flat.cast::<PyArray1<f32>>().map_err(|_| {
                 PyValueError::new_err("actions must be a float64 or float32 numpy array")
             })?;
-            let a32 = a32.readonly();
-            let s = a32.as_slice().map_err(|_| not_contiguous("actions"))?;
-            self.scratch.clear();
-            self.scratch.extend(s.iter().map(|&v| v as f64));
-            a32_used = true;
-        }
-        let a64_ro = a64.as_ref();
-        let acts: &[f64] = if a32_used {
-            &self.scratch
-        } else {
-            a64_ro
-                .expect("set above")
-                .as_slice()
-                .map_err(|_| not_contiguous("actions"))?
+            ro32 = a32.readonly();
+            Actions::F32(ro32.as_slice().map_err(|_| not_contiguous("actions"))?)
         };
         let mut o = Some(obs);
         let out = Outputs {
@@ -228,8 +246,7 @@ impl PyBatch {
             final_state_deg: rw2("final_state", &mut final_state)?,
             final_steps: rw1("final_steps", &mut final_steps)?,
         };
-        let batch = &mut self.batch;
-        py.detach(move || batch.step(acts, out)).map_err(to_py)
+        self.step_into(py, acts, out)
     }
 
     /// One step of every env into freshly allocated arrays (the fast path of the Python
@@ -265,15 +282,12 @@ impl PyBatch {
         }
         let ro64;
         let ro32;
-        let acts: &[f64] = if let Ok(a) = actions.cast::<PyArrayDyn<f64>>() {
+        let acts = if let Ok(a) = actions.cast::<PyArrayDyn<f64>>() {
             ro64 = a.readonly();
-            ro64.as_slice().map_err(|_| not_contiguous("actions"))?
+            Actions::F64(ro64.as_slice().map_err(|_| not_contiguous("actions"))?)
         } else if let Ok(a) = actions.cast::<PyArrayDyn<f32>>() {
             ro32 = a.readonly();
-            let s = ro32.as_slice().map_err(|_| not_contiguous("actions"))?;
-            self.scratch.clear();
-            self.scratch.extend(s.iter().map(|&v| v as f64));
-            &self.scratch
+            Actions::F32(ro32.as_slice().map_err(|_| not_contiguous("actions"))?)
         } else {
             return Err(PyTypeError::new_err(
                 "actions must be a float32 or float64 numpy array",
@@ -327,8 +341,7 @@ impl PyBatch {
                 final_state_deg: fs,
                 final_steps: fsn,
             };
-            let batch = &mut self.batch;
-            py.detach(move || batch.step(acts, out)).map_err(to_py)?;
+            self.step_into(py, acts, out)?;
             term_s
                 .iter()
                 .zip(trunc_s.iter())
