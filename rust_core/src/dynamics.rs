@@ -1,7 +1,7 @@
 //! Truck-and-trailer kinematics: the paper's equations (2) to (7) and a coherent variant.
 //!
 //! Angles are radians inside this module; the public API of the crate speaks degrees
-//! (see `task`). Signs follow DESIGN.md section 2: `alpha` is measured from the +y axis to the
+//! (see `task`). Signs (docs/architecture.md): `alpha` is measured from the +y axis to the
 //! trailer's heading (rear to hitch), positive towards +x; `beta` is the cab relative to the
 //! trailer; `theta` the steering angle relative to the cab. The rig always reverses.
 

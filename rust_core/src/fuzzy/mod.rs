@@ -4,7 +4,7 @@
 //! Types are named as FLL names them: [`Engine`], [`InputVariable`], [`OutputVariable`],
 //! [`Term`], [`RuleBlock`], [`Rule`].
 //!
-//! Semantics (DESIGN.md section 4):
+//! Semantics (docs/architecture.md):
 //! - terms are `Triangle a b c` or `Trapezoid a b c d` (a shoulder is a trapezoid whose first
 //!   two or last two points coincide); memberships follow fuzzylite exactly;
 //! - rules are conjunctions `if a is T1 and b is T2 ... then out is T`; AND = min,

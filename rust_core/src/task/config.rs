@@ -52,8 +52,8 @@ pub struct ResetRange {
 }
 
 impl Default for ResetRange {
-    /// DESIGN.md section 3: x in [-80, 80], y in [100, 200], alpha in [-60, 60],
-    /// beta in [-30, 30].
+    /// The standard box (docs/architecture.md): x in [-80, 80], y in [100, 200],
+    /// alpha in [-60, 60], beta in [-30, 30].
     fn default() -> Self {
         ResetRange {
             x: (-80.0, 80.0),
