@@ -63,10 +63,6 @@ impl FlcT {
         Ok(FlcT { engine, ix, ialpha })
     }
 
-    pub fn engine(&self) -> &Engine {
-        &self.engine
-    }
-
     /// The requested hitch angle beta' in degrees. `alpha_deg` is wrapped to (-180, 180];
     /// both inputs are clamped to their ranges. No allocation.
     #[inline]
@@ -101,10 +97,6 @@ impl FlcC {
             )));
         }
         Ok(FlcC { engine })
-    }
-
-    pub fn engine(&self) -> &Engine {
-        &self.engine
     }
 
     /// The steering angle theta in degrees for `gamma = beta' - beta` (degrees), clamped to

@@ -93,22 +93,6 @@ impl State {
     pub fn is_finite(&self) -> bool {
         self.x.is_finite() && self.y.is_finite() && self.alpha.is_finite() && self.beta.is_finite()
     }
-
-    /// Position of the hitch (the trailer's front).
-    pub fn hitch(&self, p: &Params) -> (f64, f64) {
-        let (sa, ca) = detmath::sin_cos(self.alpha);
-        (
-            self.x + p.trailer_length * sa,
-            self.y + p.trailer_length * ca,
-        )
-    }
-
-    /// Position of the cab's front: the cab's heading is `alpha + beta`.
-    pub fn cab_front(&self, p: &Params) -> (f64, f64) {
-        let (hx, hy) = self.hitch(p);
-        let (sh, ch) = detmath::sin_cos(self.alpha + self.beta);
-        (hx + p.cab_length * sh, hy + p.cab_length * ch)
-    }
 }
 
 /// Which equations advance the state.

@@ -216,9 +216,6 @@ impl Batch {
     pub fn autoreset(&self) -> Autoreset {
         self.autoreset
     }
-    pub fn started(&self) -> bool {
-        self.started
-    }
     /// Env `i`'s state (radians).
     pub fn state(&self, i: usize) -> State {
         State {
@@ -286,18 +283,6 @@ impl Batch {
             self.begin(i, s);
         }
         self.started = true;
-    }
-
-    /// Starts a new episode in env `i` only, drawn from its RNG.
-    pub fn reset_one_random(&mut self, i: usize) -> Result<State> {
-        if !self.started {
-            return Err(Error::EpisodeState(
-                "reset every env before resetting one of them",
-            ));
-        }
-        let s = sample_state(&mut self.rng[i], &self.cfg.reset);
-        self.begin(i, s);
-        Ok(s)
     }
 
     /// Starts every env from an exact state: `states_deg` is row-major `(N, 4)`,
