@@ -5,7 +5,8 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use truck_core::batch::{Autoreset, Batch, Outputs};
-use truck_core::task::{ActionMode, Episode, TaskConfig};
+use truck_core::control::ActionMode;
+use truck_core::task::{Episode, TaskConfig};
 
 fn single_step(c: &mut Criterion) {
     let mut e = Episode::new(TaskConfig::default(), ActionMode::Steer, None).unwrap();

@@ -18,11 +18,11 @@ use std::f64::consts::PI;
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
-use truck_core::control::tracker_for;
+use truck_core::control::{tracker_for, ActionMode};
 use truck_core::dynamics::{
     step, step_in_range, wrap_angle, wrap_angle_near, Model, Params, State,
 };
-use truck_core::task::{observe, ActionMode, Episode, Outcome, StepResult, TaskConfig, OBS_BOUND};
+use truck_core::task::{observe, Episode, Outcome, StepResult, TaskConfig, OBS_BOUND};
 use truck_core::Error;
 
 const CASES: u32 = 256;

@@ -5,10 +5,11 @@
 use rand_chacha::ChaCha8Rng;
 
 use super::{Autoreset, Outputs};
+use crate::control::{controls, ActionMode, SetpointTracker, MAX_ANGLE_DEG};
 use crate::dynamics::{step_in_range, Model, State};
 use crate::task::{
-    controls, judge, observe, potential, reward, sample_state, start_of_step, terminal_bonus,
-    ActionMode, Outcome, SetpointTracker, TaskConfig, MAX_ANGLE_DEG, OBS_DIM,
+    judge, observe, potential, reward, sample_state, start_of_step, terminal_bonus, Outcome,
+    TaskConfig, OBS_DIM,
 };
 
 /// Per-env state of a batch, one slice per field. Split recursively for threads.

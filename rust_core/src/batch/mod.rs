@@ -3,7 +3,7 @@
 //! [`Batch`] holds N rigs in structure-of-arrays form and steps them all with one call that
 //! writes observations, rewards, flags and outcome codes into caller-owned buffers: no
 //! allocation per step. The per-env work is exactly [`Episode::step`](crate::task::Episode)'s:
-//! it calls the same [`controls`](crate::task::controls), [`judge`](crate::task::judge),
+//! it calls the same [`controls`](crate::control::controls), [`judge`](crate::task::judge),
 //! [`observe`], [`potential`], [`terminal_bonus`](crate::task::terminal_bonus),
 //! [`sample_state`] and [`action_to_deg`], and
 //! [`step_in_range`](crate::dynamics::step_in_range), which is `dynamics::step`
@@ -33,12 +33,10 @@ use std::sync::Arc;
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 
+use crate::control::{check_tracker, ActionMode, SetpointTracker};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
-use crate::task::{
-    action_to_deg, check_tracker, observe, potential, sample_state, ActionMode, Outcome,
-    SetpointTracker, TaskConfig, OBS_DIM,
-};
+use crate::task::{action_to_deg, observe, potential, sample_state, Outcome, TaskConfig, OBS_DIM};
 pub use kernel::kernel_isa;
 use kernel::{Lanes, Shared};
 use tuner::Tuner;
@@ -78,7 +76,7 @@ impl Autoreset {
     }
 }
 
-/// Caller-owned output buffers of [`Batch::step`] and [`Batch::reset`]. Lengths: `obs` and
+/// Caller-owned output buffers of [`Batch::step`]. Lengths: `obs` and
 /// `state_deg` are `4 N` (row-major `(N, 4)`), the rest `N`. The optional buffers may be `None`
 /// when not wanted; the `final_*` ones are written only for envs whose episode ended in a
 /// `SameStep` step (other rows are left as they were).

@@ -14,10 +14,10 @@ use pyo3::types::{PyBytes, PyTuple};
 use super::config::PyTaskConfig;
 use super::convert::{not_contiguous, py_shape, rw1, rw2, to_py};
 use crate::batch::{Autoreset, Batch, BatchSnapshot, Outputs};
-use crate::control::tracker_for;
+use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::State;
 use crate::error::Error;
-use crate::task::{ActionMode, Outcome, OBS_DIM};
+use crate::task::{Outcome, OBS_DIM};
 
 /// N episodes stepped in one call, with autoreset.
 #[pyclass(module = "truck_env._core", name = "Batch")]

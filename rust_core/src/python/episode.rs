@@ -6,10 +6,10 @@ use pyo3::types::PyBytes;
 
 use super::config::PyTaskConfig;
 use super::convert::to_py;
-use crate::control::tracker_for;
+use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::State;
 use crate::error::Error;
-use crate::task::{observe, ActionMode, Episode, Outcome, Snapshot, OBS_DIM};
+use crate::task::{observe, Episode, Outcome, Snapshot, OBS_DIM};
 
 /// One episode of one rig, stepped from Python.
 #[pyclass(module = "truck_env._core", name = "Episode")]

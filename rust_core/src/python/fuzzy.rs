@@ -5,9 +5,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::convert::to_py;
-use crate::control::{default_flc_c, default_flc_t, FlcC, FlcT};
+use crate::control::{default_flc_c, default_flc_t, FlcC, FlcT, MAX_ANGLE_DEG};
 use crate::fuzzy::Engine;
-use crate::task::MAX_ANGLE_DEG;
 
 /// A Mamdani engine read from FLL.
 #[pyclass(module = "truck_env._core", name = "Engine", frozen)]

@@ -18,7 +18,8 @@ mod fuzzy;
 
 use pyo3::prelude::*;
 
-use crate::task::{MAX_ANGLE_DEG, OBS_DIM};
+use crate::control::MAX_ANGLE_DEG;
+use crate::task::OBS_DIM;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -5,10 +5,9 @@ use std::sync::Arc;
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 
-use super::step::{action_to_deg, advance, check_tracker, controls, sample_state};
-use super::{
-    potential, terminal_bonus, ActionMode, Outcome, SetpointTracker, StepResult, TaskConfig,
-};
+use super::step::{action_to_deg, advance, sample_state};
+use super::{potential, terminal_bonus, Outcome, StepResult, TaskConfig};
+use crate::control::{check_tracker, controls, ActionMode, SetpointTracker};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
 

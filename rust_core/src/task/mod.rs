@@ -7,8 +7,9 @@
 //! - `config`: the workspace, tolerances, reset box and their validation ([`TaskConfig`]).
 //! - `outcome`: how a step or an episode ended ([`Outcome`], [`StepResult`]).
 //! - [`reward`]: the shaped reward.
-//! - `step`: the per-env step that [`Episode`] and [`crate::batch::Batch`] share: what an
-//!   action means, the dynamics step judged at the dock line, observations, reset draws.
+//! - `step`: the per-env step that [`Episode`] and [`crate::batch::Batch`] share (with the
+//!   action mode's controls from [`crate::control`]): the action's scaling, the dynamics step
+//!   judged at the dock line, observations, reset draws.
 //! - `episode`: one rig stepped under one action mode ([`Episode`]).
 
 mod config;
@@ -22,6 +23,5 @@ pub use episode::{Episode, Snapshot};
 pub use outcome::{Outcome, StepResult};
 pub use reward::{potential, terminal_bonus};
 pub use step::{
-    action_to_deg, advance, check_tracker, controls, judge, observe, sample_state, start_of_step,
-    ActionMode, SetpointTracker, MAX_ANGLE_DEG, OBS_BOUND, OBS_DIM,
+    action_to_deg, advance, judge, observe, sample_state, start_of_step, OBS_BOUND, OBS_DIM,
 };

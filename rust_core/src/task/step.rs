@@ -1,118 +1,14 @@
-//! The per-env step that [`Episode`](super::Episode) and [`crate::batch::Batch`] share: what
-//! an action means under each action mode, the dynamics step judged at the dock line, the
-//! observation and the reset draw.
+//! The per-env step that [`Episode`](super::Episode) and [`crate::batch::Batch`] share, beside
+//! the action mode's controls ([`crate::control::controls`]): the action's scaling, the
+//! dynamics step judged at the dock line, the observation and the reset draw.
 
 use rand_chacha::ChaCha8Rng;
 use rand_core::Rng;
 
 use super::{Outcome, ResetRange, TaskConfig};
+use crate::control::MAX_ANGLE_DEG;
 use crate::dynamics::{step, wrap_angle, State};
 use crate::error::{Error, Result};
-
-/// Largest steering angle and largest hitch-angle setpoint, degrees (the paper's Table 1).
-pub const MAX_ANGLE_DEG: f64 = 30.0;
-
-/// What the action means.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
-pub enum ActionMode {
-    /// The action is the steering angle theta.
-    #[default]
-    Steer,
-    /// The action is the hitch-angle setpoint beta'; the inner loop (FLC_C) turns it into
-    /// theta each step.
-    Setpoint,
-    /// The action is beta', set directly and held through the step with theta = 0: the
-    /// paper's "FLC_T alone" run, the trailer treated as a car.
-    Hitch,
-    /// The action is a correction added to FLC_T's beta' (clamped to +-30 degrees in all);
-    /// FLC_C then tracks the sum as in `Setpoint`. A zero action is the fuzzy baseline, so
-    /// learning starts from it.
-    Residual,
-}
-
-impl ActionMode {
-    pub fn name(self) -> &'static str {
-        match self {
-            ActionMode::Steer => "steer",
-            ActionMode::Setpoint => "setpoint",
-            ActionMode::Hitch => "hitch",
-            ActionMode::Residual => "residual",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "steer" => Ok(ActionMode::Steer),
-            "setpoint" => Ok(ActionMode::Setpoint),
-            "hitch" => Ok(ActionMode::Hitch),
-            "residual" => Ok(ActionMode::Residual),
-            other => Err(Error::UnknownName {
-                field: "action_mode",
-                value: other.to_string(),
-                allowed: "'steer', 'setpoint', 'hitch' or 'residual'",
-            }),
-        }
-    }
-}
-
-/// The inner loop of `setpoint` mode: hitch-angle error gamma (degrees) to steering theta
-/// (degrees). FLC_C implements it; so can any user controller.
-pub trait SetpointTracker: Send + Sync {
-    fn theta_deg(&self, gamma_deg: f64) -> f64;
-
-    /// The reference setpoint beta' (degrees) for a rig at `x` with heading `alpha_deg`, which
-    /// `Residual` mode corrects. `None` (the default) for a tracker without one.
-    fn reference_deg(&self, _x: f64, _alpha_deg: f64) -> Option<f64> {
-        None
-    }
-}
-
-/// Checks that `tracker` can serve `mode`: `Setpoint` needs an inner loop, `Residual` one
-/// with a reference (FLC_T). Otherwise a configuration error ([`Error::Incompatible`], naming
-/// `action_mode`).
-pub fn check_tracker(mode: ActionMode, tracker: Option<&dyn SetpointTracker>) -> Result<()> {
-    match (mode, tracker) {
-        (ActionMode::Setpoint, None) => Err(Error::Incompatible {
-            field: "action_mode",
-            message: "'setpoint' needs an inner controller (FLC_C)",
-        }),
-        (ActionMode::Residual, t) if t.and_then(|t| t.reference_deg(0.0, 0.0)).is_none() => {
-            Err(Error::Incompatible {
-                field: "action_mode",
-                message: "'residual' needs a reference controller (FLC_T) and FLC_C",
-            })
-        }
-        _ => Ok(()),
-    }
-}
-
-/// What a (clipped, scaled) action means for a rig in state `s`: the steering angle theta
-/// (degrees) and, in `Hitch` mode, the hitch angle forced before the step (radians).
-#[inline(always)]
-pub fn controls(
-    mode: ActionMode,
-    tracker: Option<&dyn SetpointTracker>,
-    s: &State,
-    action_deg: f64,
-) -> (f64, Option<f64>) {
-    let track = |beta_ref: f64| {
-        let gamma = beta_ref - s.beta.to_degrees();
-        let theta = tracker.map_or(0.0, |t| t.theta_deg(gamma));
-        let theta = if theta.is_finite() { theta } else { 0.0 };
-        (theta.clamp(-MAX_ANGLE_DEG, MAX_ANGLE_DEG), None)
-    };
-    match mode {
-        ActionMode::Steer => (action_deg, None),
-        ActionMode::Hitch => (0.0, Some(action_deg.to_radians())),
-        ActionMode::Setpoint => track(action_deg),
-        ActionMode::Residual => {
-            let reference = tracker
-                .and_then(|t| t.reference_deg(s.x, s.alpha.to_degrees()))
-                .unwrap_or(0.0);
-            track((reference + action_deg).clamp(-MAX_ANGLE_DEG, MAX_ANGLE_DEG))
-        }
-    }
-}
 
 /// Scales a normalised action to degrees: clipped to [-1, 1], times 30. Errors on NaN/inf.
 #[inline]
@@ -216,53 +112,6 @@ pub fn sample_state(rng: &mut ChaCha8Rng, range: &ResetRange) -> State {
 mod tests {
     use super::*;
     use crate::task::Tolerance;
-
-    /// A mode without the controller it needs is a configuration error naming the field (a
-    /// `ValueError` in Python), not an episode-state one (a `RuntimeError`), with the same
-    /// messages as ever.
-    #[test]
-    fn a_mode_without_its_controller_is_a_config_error() {
-        struct NoRef;
-        impl SetpointTracker for NoRef {
-            fn theta_deg(&self, gamma: f64) -> f64 {
-                gamma
-            }
-        }
-        let cases: [(ActionMode, Option<&dyn SetpointTracker>, &str); 3] = [
-            (
-                ActionMode::Setpoint,
-                None,
-                "action_mode 'setpoint' needs an inner controller (FLC_C)",
-            ),
-            (
-                ActionMode::Residual,
-                None,
-                "action_mode 'residual' needs a reference controller (FLC_T) and FLC_C",
-            ),
-            (
-                ActionMode::Residual,
-                Some(&NoRef),
-                "action_mode 'residual' needs a reference controller (FLC_T) and FLC_C",
-            ),
-        ];
-        for (mode, tracker, message) in cases {
-            let err = check_tracker(mode, tracker).unwrap_err();
-            assert!(
-                matches!(
-                    err,
-                    Error::Incompatible {
-                        field: "action_mode",
-                        ..
-                    }
-                ),
-                "{err:?}"
-            );
-            assert_eq!(err.to_string(), message);
-        }
-        assert!(check_tracker(ActionMode::Setpoint, Some(&NoRef)).is_ok());
-        assert!(check_tracker(ActionMode::Steer, None).is_ok());
-        assert!(check_tracker(ActionMode::Hitch, None).is_ok());
-    }
 
     #[test]
     fn crossing_is_interpolated_for_x() {
