@@ -1,4 +1,4 @@
-//! pyo3 bindings of the batch core (`batch.rs`). Compiled only with the `python` feature.
+//! `Batch`: the batch core (`crate::batch`) from Python.
 //!
 //! `Batch.step` borrows numpy arrays the caller owns (no copies, no allocation per step) and
 //! releases the GIL while the Rust loop runs.
@@ -11,11 +11,13 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
 
+use super::config::PyTaskConfig;
+use super::convert::{not_contiguous, py_shape, rw1, rw2, to_py};
 use crate::batch::{Autoreset, Batch, BatchSnapshot, Outputs};
+use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::State;
 use crate::error::Error;
-use crate::python::{to_py, tracker_for, PyTaskConfig};
-use crate::task::{ActionMode, Outcome, OBS_DIM};
+use crate::task::{Outcome, OBS_DIM};
 
 /// N episodes stepped in one call, with autoreset.
 #[pyclass(module = "truck_env._core", name = "Batch")]
@@ -25,35 +27,33 @@ pub struct PyBatch {
     scratch: Vec<f64>,
 }
 
-fn not_contiguous(name: &str) -> PyErr {
-    PyValueError::new_err(format!("{name} must be a C-contiguous numpy array"))
+/// Actions as numpy holds them: float64 is stepped in place, float32 widened first.
+enum Actions<'a> {
+    F64(&'a [f64]),
+    F32(&'a [f32]),
 }
 
-fn rw1<'a, T: numpy::Element>(
-    name: &str,
-    a: &'a mut Option<PyReadwriteArray1<'_, T>>,
-) -> PyResult<Option<&'a mut [T]>> {
-    match a {
-        Some(a) => Ok(Some(a.as_slice_mut().map_err(|_| not_contiguous(name))?)),
-        None => Ok(None),
-    }
-}
-
-fn rw2<'a, T: numpy::Element>(
-    name: &str,
-    a: &'a mut Option<PyReadwriteArray2<'_, T>>,
-) -> PyResult<Option<&'a mut [T]>> {
-    match a {
-        Some(a) => {
-            if a.shape()[1] != 4 {
-                return Err(PyValueError::new_err(format!(
-                    "{name} must have shape (num_envs, 4), got {:?}",
-                    a.shape()
-                )));
+impl PyBatch {
+    /// The step behind both `step` (caller-owned buffers) and `step_alloc` (new arrays), once
+    /// each has checked its arguments its own way: float32 actions are widened into the
+    /// scratch buffer (no allocation once it is large enough), then every env is stepped with
+    /// the GIL released.
+    fn step_into(
+        &mut self,
+        py: Python<'_>,
+        actions: Actions<'_>,
+        out: Outputs<'_>,
+    ) -> PyResult<()> {
+        let acts: &[f64] = match actions {
+            Actions::F64(a) => a,
+            Actions::F32(a) => {
+                self.scratch.clear();
+                self.scratch.extend(a.iter().map(|&v| v as f64));
+                &self.scratch
             }
-            Ok(Some(a.as_slice_mut().map_err(|_| not_contiguous(name))?))
-        }
-        None => Ok(None),
+        };
+        let batch = &mut self.batch;
+        py.detach(move || batch.step(acts, out)).map_err(to_py)
     }
 }
 
@@ -77,7 +77,7 @@ impl PyBatch {
             num_envs,
             mode,
             auto,
-            tracker_for(mode, flc_c_fll)?,
+            tracker_for(mode, flc_c_fll).map_err(to_py)?,
         )
         .map_err(to_py)?;
         Ok(PyBatch {
@@ -196,19 +196,19 @@ impl PyBatch {
         mut final_state: Option<PyReadwriteArray2<'_, f64>>,
         mut final_steps: Option<PyReadwriteArray1<'_, i64>>,
     ) -> PyResult<()> {
-        // Actions: f64 borrowed as is; f32 widened into the scratch buffer.
-        let a64: Option<PyReadonlyArray1<'_, f64>>;
-        let mut a32_used = false;
-        if let Ok(a) = actions.cast::<numpy::PyArray1<f64>>() {
-            a64 = Some(a.readonly());
-        } else if let Ok(a) = actions.cast::<numpy::PyArray2<f64>>() {
-            a64 = Some(
-                a.reshape([a.len()])
-                    .map_err(|_| PyValueError::new_err("actions must have shape (num_envs,)"))?
-                    .readonly(),
-            );
+        // Actions: float64 borrowed as is, float32 widened by `step_into`.
+        let ro64: PyReadonlyArray1<'_, f64>;
+        let ro32: PyReadonlyArray1<'_, f32>;
+        let acts = if let Ok(a) = actions.cast::<PyArray1<f64>>() {
+            ro64 = a.readonly();
+            Actions::F64(ro64.as_slice().map_err(|_| not_contiguous("actions"))?)
+        } else if let Ok(a) = actions.cast::<PyArray2<f64>>() {
+            ro64 = a
+                .reshape([a.len()])
+                .map_err(|_| PyValueError::new_err("actions must have shape (num_envs,)"))?
+                .readonly();
+            Actions::F64(ro64.as_slice().map_err(|_| not_contiguous("actions"))?)
         } else {
-            a64 = None;
             let arr = actions
                 .cast::<numpy::PyUntypedArray>()
                 .map_err(|_| PyValueError::new_err("actions must be a numpy array"))?;
@@ -219,23 +219,11 @@ impl PyBatch {
                 )));
             }
             let flat = arr.call_method1("reshape", (-1,))?;
-            let a32 = flat.cast::<numpy::PyArray1<f32>>().map_err(|_| {
+            let a32 = flat.cast::<PyArray1<f32>>().map_err(|_| {
                 PyValueError::new_err("actions must be a float64 or float32 numpy array")
             })?;
-            let a32 = a32.readonly();
-            let s = a32.as_slice().map_err(|_| not_contiguous("actions"))?;
-            self.scratch.clear();
-            self.scratch.extend(s.iter().map(|&v| v as f64));
-            a32_used = true;
-        }
-        let a64_ro = a64.as_ref();
-        let acts: &[f64] = if a32_used {
-            &self.scratch
-        } else {
-            a64_ro
-                .expect("set above")
-                .as_slice()
-                .map_err(|_| not_contiguous("actions"))?
+            ro32 = a32.readonly();
+            Actions::F32(ro32.as_slice().map_err(|_| not_contiguous("actions"))?)
         };
         let mut o = Some(obs);
         let out = Outputs {
@@ -258,8 +246,7 @@ impl PyBatch {
             final_state_deg: rw2("final_state", &mut final_state)?,
             final_steps: rw1("final_steps", &mut final_steps)?,
         };
-        let batch = &mut self.batch;
-        py.detach(move || batch.step(acts, out)).map_err(to_py)
+        self.step_into(py, acts, out)
     }
 
     /// One step of every env into freshly allocated arrays (the fast path of the Python
@@ -295,15 +282,12 @@ impl PyBatch {
         }
         let ro64;
         let ro32;
-        let acts: &[f64] = if let Ok(a) = actions.cast::<PyArrayDyn<f64>>() {
+        let acts = if let Ok(a) = actions.cast::<PyArrayDyn<f64>>() {
             ro64 = a.readonly();
-            ro64.as_slice().map_err(|_| not_contiguous("actions"))?
+            Actions::F64(ro64.as_slice().map_err(|_| not_contiguous("actions"))?)
         } else if let Ok(a) = actions.cast::<PyArrayDyn<f32>>() {
             ro32 = a.readonly();
-            let s = ro32.as_slice().map_err(|_| not_contiguous("actions"))?;
-            self.scratch.clear();
-            self.scratch.extend(s.iter().map(|&v| v as f64));
-            &self.scratch
+            Actions::F32(ro32.as_slice().map_err(|_| not_contiguous("actions"))?)
         } else {
             return Err(PyTypeError::new_err(
                 "actions must be a float32 or float64 numpy array",
@@ -357,8 +341,7 @@ impl PyBatch {
                 final_state_deg: fs,
                 final_steps: fsn,
             };
-            let batch = &mut self.batch;
-            py.detach(move || batch.step(acts, out)).map_err(to_py)?;
+            self.step_into(py, acts, out)?;
             term_s
                 .iter()
                 .zip(trunc_s.iter())
@@ -497,24 +480,4 @@ impl PyBatch {
             })
             .map_err(to_py)
     }
-}
-
-/// A shape as Python writes it: `(3,)`, `(3, 1)`, `()`.
-fn py_shape(shape: &[usize]) -> String {
-    match shape {
-        [d] => format!("({d},)"),
-        _ => format!(
-            "({})",
-            shape
-                .iter()
-                .map(|d| d.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    }
-}
-
-pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyBatch>()?;
-    Ok(())
 }

@@ -1,0 +1,172 @@
+//! `Episode`: one rig stepped from Python.
+
+use numpy::{PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+
+use super::config::PyTaskConfig;
+use super::convert::to_py;
+use crate::control::{tracker_for, ActionMode};
+use crate::dynamics::State;
+use crate::error::Error;
+use crate::task::{observe, Episode, Outcome, Snapshot, OBS_DIM};
+
+/// One episode of one rig, stepped from Python.
+#[pyclass(module = "truck_env._core", name = "Episode")]
+pub struct PyEpisode {
+    ep: Episode,
+}
+
+#[pymethods]
+impl PyEpisode {
+    #[new]
+    #[pyo3(signature = (config, action_mode = "steer", flc_c_fll = None))]
+    fn new(config: &PyTaskConfig, action_mode: &str, flc_c_fll: Option<&str>) -> PyResult<Self> {
+        let mode = ActionMode::from_name(action_mode).map_err(to_py)?;
+        let tracker = tracker_for(mode, flc_c_fll).map_err(to_py)?;
+        let ep = Episode::new(config.cfg, mode, tracker).map_err(to_py)?;
+        Ok(PyEpisode { ep })
+    }
+
+    fn seed(&mut self, seed: u64) {
+        self.ep.seed(seed);
+    }
+
+    fn set_record_path(&mut self, on: bool) {
+        self.ep.set_record_path(on);
+    }
+
+    /// Starts an episode: from `state = (x, y, alpha_deg, beta_deg)` if given, else drawn from
+    /// the reset distribution. Returns the observation.
+    #[pyo3(signature = (state = None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        state: Option<(f64, f64, f64, f64)>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        match state {
+            Some((x, y, a, b)) => {
+                self.ep.reset_to(x, y, a, b).map_err(to_py)?;
+            }
+            None => {
+                self.ep.reset_random();
+            }
+        }
+        Ok(self.obs(py))
+    }
+
+    /// One step with a normalised action. Returns
+    /// `(obs, reward, terminated, truncated, outcome_name)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: f64,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, &'static str)> {
+        let r = self.ep.step(action).map_err(to_py)?;
+        Ok((
+            self.obs(py),
+            r.reward,
+            r.terminated(),
+            r.truncated(),
+            r.outcome.name(),
+        ))
+    }
+
+    fn obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        let o: [f32; OBS_DIM] = observe(self.ep.config(), self.ep.state());
+        PyArray1::from_slice(py, &o)
+    }
+
+    /// `(x, y, alpha_deg, beta_deg)`.
+    fn state(&self) -> (f64, f64, f64, f64) {
+        let [x, y, a, b] = self.ep.state().to_degrees();
+        (x, y, a, b)
+    }
+
+    #[getter]
+    fn steps(&self) -> u32 {
+        self.ep.steps()
+    }
+
+    #[getter]
+    fn outcome(&self) -> &'static str {
+        self.ep.outcome().name()
+    }
+
+    #[getter]
+    fn action_mode(&self) -> &'static str {
+        self.ep.mode().name()
+    }
+
+    /// The rear's path so far, shape (N, 2); empty unless path recording is on.
+    fn path<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let p = self.ep.path();
+        let flat: Vec<f64> = p.iter().flat_map(|&(x, y)| [x, y]).collect();
+        numpy::ndarray::Array2::from_shape_vec((p.len(), 2), flat)
+            .map(|a| PyArray2::from_owned_array(py, a))
+            .expect("path has two columns")
+    }
+
+    /// Everything `step` and `reset` depend on, as a picklable tuple.
+    #[allow(clippy::type_complexity)]
+    fn snapshot<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (
+        (f64, f64, f64, f64),
+        u32,
+        u8,
+        bool,
+        Bound<'py, PyBytes>,
+        u128,
+        Vec<(f64, f64)>,
+    ) {
+        let s = self.ep.snapshot();
+        (
+            (s.state.x, s.state.y, s.state.alpha, s.state.beta),
+            s.steps,
+            s.outcome as u8,
+            s.started,
+            PyBytes::new(py, &s.rng_seed),
+            s.rng_word_pos,
+            s.path,
+        )
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn restore(
+        &mut self,
+        snap: (
+            (f64, f64, f64, f64),
+            u32,
+            u8,
+            bool,
+            Vec<u8>,
+            u128,
+            Vec<(f64, f64)>,
+        ),
+    ) -> PyResult<()> {
+        let ((x, y, alpha, beta), steps, code, started, seed, word_pos, path) = snap;
+        let outcome = Outcome::from_code(code)
+            .ok_or_else(|| to_py(Error::Restore(format!("unknown outcome code {code}"))))?;
+        let rng_seed: [u8; 32] = seed
+            .as_slice()
+            .try_into()
+            .map_err(|_| to_py(Error::Restore("the RNG seed must be 32 bytes".into())))?;
+        let state = State { x, y, alpha, beta };
+        if !state.is_finite() {
+            return Err(to_py(Error::Restore("the state is not finite".into())));
+        }
+        self.ep.restore(&Snapshot {
+            state,
+            steps,
+            outcome,
+            started,
+            rng_seed,
+            rng_word_pos: word_pos,
+            path,
+        });
+        Ok(())
+    }
+}
