@@ -1,4 +1,4 @@
-"""Type stubs for the Rust extension ``truck_env._core`` (rust_core/src/python*.rs).
+"""Type stubs for the Rust extension ``truck_env._core`` (rust_core/src/python/).
 
 Angles are degrees at this boundary; actions are normalised to [-1, 1]. Every error is a
 ``ValueError`` (``RuntimeError`` for stepping an episode that is not running) carrying the
@@ -13,6 +13,13 @@ import numpy.typing as npt
 __version__: str
 OBS_DIM: int
 MAX_ANGLE_DEG: float
+OBS_BOUND: float
+#: Outcome names by code (0 is a running episode).
+OUTCOMES: tuple[str, ...]
+#: Docking tolerance presets: name -> (|x|, |alpha| degrees).
+TOLERANCES: dict[str, tuple[float, float]]
+#: Reset boxes ("random", "hard"): ((x lo, hi), (y lo, hi), (alpha lo, hi), (beta lo, hi)).
+RESET_RANGES: dict[str, tuple[tuple[float, float], ...]]
 #: The build of the batch kernel this CPU runs: "avx2" (4 lanes) or "baseline" (SSE2 on x86-64).
 BATCH_KERNEL: str
 
@@ -147,6 +154,8 @@ class Engine:
     def output_range(self) -> tuple[float, float]: ...
     @property
     def rules(self) -> list[str]: ...
+    def term_points(self) -> list[tuple[str, tuple[float, float], str, list[float]]]: ...
+    def with_term_points(self, points: list[list[float]]) -> Engine: ...
     def infer(
         self, inputs: npt.NDArray[np.float64]
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...

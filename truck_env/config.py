@@ -22,20 +22,21 @@ ACTION_MODES = ("steer", "setpoint", "hitch", "residual")
 DYNAMICS = ("paper", "kinematic")
 
 
-TOLERANCES = {"standard": (3.0, 10.0), "strict": (0.5, 2.0)}
+#: Docking tolerance presets: name -> (|x|, |alpha| in degrees), the core's.
+TOLERANCES: dict[str, tuple[float, float]] = dict(_core.TOLERANCES)
 
 
 MAX_ANGLE_DEG = float(_core.MAX_ANGLE_DEG)
 
 
-OBS_BOUND = 2.0
+OBS_BOUND = float(_core.OBS_BOUND)
 
 
 DEFAULT_MAX_EPISODE_STEPS = _core.TaskConfig().max_episode_steps
 ENV_ID = "truck_env/TruckTrailer-v0"
 STATE_NAMES = ("x", "y", "alpha", "beta")
 #: Outcome names by the core's outcome code (``_core.Batch.outcomes()``): 0 is a running episode.
-OUTCOMES = ("running", "docked", "missed", "jackknifed", "out_of_bounds", "truncated")
+OUTCOMES: tuple[str, ...] = tuple(_core.OUTCOMES)
 MAX_ALPHA_DEG = 180.0  # alpha is wrapped to (-180, 180]
 
 

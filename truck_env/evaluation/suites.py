@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from truck_env import _core
 from truck_env.config import STATE_NAMES as COLUMNS
 from truck_env.config import validate_state
 
@@ -56,8 +57,9 @@ PAPER_CASES = ((80.0, 180.0, 60.0, 30.0), (-40.0, 170.0, 20.0, 15.0), (-60.0, 12
 GRID_X = tuple(float(x) for x in range(-80, 81, 20))
 GRID_Y = (100.0, 150.0, 200.0)
 GRID_ALPHA = (-60.0, -30.0, 0.0, 30.0, 60.0)
-RANDOM_BOUNDS = ((-80.0, 80.0), (100.0, 200.0), (-60.0, 60.0), (-30.0, 30.0))
-HARD_BOUNDS = ((-100.0, 100.0), (40.0, 200.0), (-90.0, 90.0), (-45.0, 45.0))
+# The core's reset boxes: (x, y, alpha, beta) ranges; random is the env's reset distribution.
+RANDOM_BOUNDS = _core.RESET_RANGES["random"]
+HARD_BOUNDS = _core.RESET_RANGES["hard"]
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ seeded states drawn from the ``hard`` distribution with seeds disjoint from the 
 suites' (``--train-seed``, default 777; ``truck-env eval`` uses seed 0 unless told), counted
 twice: once under the standard tolerances and once under the strict ones, so that tuning
 rewards precision as well as reach. Each term's points are kept in order (sorted) and every
-candidate is a valid FLL file read by the same Rust reader.
+candidate is an engine built and checked by the crate (``Engine.with_term_points``).
 
     truck-env tune --out truck_env/presets/tuned
 
@@ -17,54 +17,48 @@ the objective before and after. The shipped tuned pair is the ``fuzzy-tuned`` po
 
 from __future__ import annotations
 
-import re
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from truck_env import _core
 from truck_env.evaluation.policy import resolve_policies
 from truck_env.evaluation.runner import evaluate
 from truck_env.evaluation.suites import make_suite
 from truck_env.fuzzy import FuzzyController
 
-TERM = re.compile(r"^(\s*term:\s+\w+\s+(?:Triangle|Trapezoid))((?:\s+[-+0-9.eE]+)+)\s*$")
-
 
 @dataclass
 class Template:
-    """An FLL text with the numbers of its ``term:`` lines pulled out."""
+    """A controller with the points of its terms pulled out as one vector, read and written
+    by the crate's FLL reader/writer (``Engine.term_points``/``with_term_points``): names,
+    ranges and rules stay as they are."""
 
-    lines: list[str]
-    slots: list[tuple[int, str, int]]  # (line index, prefix, number of points)
+    engine: _core.Engine
+    slots: list[tuple[str, str, int]]  # (variable, term, number of points), in order
     values: np.ndarray
     scale: np.ndarray  # the width of each point's variable range
 
     @classmethod
     def from_fll(cls, text: str) -> Template:
-        lines = text.splitlines()
+        engine = FuzzyController.from_fll(text).engine
         slots, values, scale = [], [], []
-        width = 1.0
-        for i, line in enumerate(lines):
-            r = re.match(r"^\s*range:\s+([-+0-9.eE]+)\s+([-+0-9.eE]+)", line)
-            if r:
-                width = float(r.group(2)) - float(r.group(1))
-            m = TERM.match(line)
-            if m:
-                pts = [float(v) for v in m.group(2).split()]
-                slots.append((i, m.group(1), len(pts)))
-                values += pts
-                scale += [width] * len(pts)
-        return cls(lines, slots, np.array(values), np.array(scale))
+        for variable, (lo, hi), term, points in engine.term_points():
+            slots.append((variable, term, len(points)))
+            values += points
+            scale += [hi - lo] * len(points)
+        return cls(engine, slots, np.array(values), np.array(scale))
 
     def render(self, values: np.ndarray, header: str = "") -> str:
-        out = list(self.lines)
-        k = 0
-        for i, prefix, n in self.slots:
-            pts = np.sort(values[k : k + n])
+        """The FLL of the engine with ``values`` as its points (each term's points sorted,
+        so every proposal keeps them in order, and rounded to 3 decimals); raises
+        ``ValueError`` for points the engine refuses (a degenerate term)."""
+        points, k = [], 0
+        for _, _, n in self.slots:
+            points.append([round(float(v), 3) for v in np.sort(values[k : k + n])])
             k += n
-            out[i] = prefix + "".join(f" {v:.3f}" for v in pts)
-        body = "\n".join(out) + "\n"
+        body = self.engine.with_term_points(points).to_fll()
         return (header + body) if header else body
 
 
@@ -103,7 +97,6 @@ def tune(
     def f(z: np.ndarray) -> float:
         try:
             a, b = texts(np.asarray(z))
-            FuzzyController.from_fll(a), FuzzyController.from_fll(b)
         except ValueError:
             return 2.0  # an invalid engine scores as a complete failure
         return 2.0 - objective(a, b, suite, dynamics)

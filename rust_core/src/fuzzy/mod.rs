@@ -829,6 +829,99 @@ pub(crate) fn parse_rule(
     })
 }
 
+/// One term's points as an FLL file lists them: its variable (name and range), its name and
+/// its 3 (Triangle) or 4 (Trapezoid) points.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TermPoints {
+    pub variable: String,
+    pub range: (f64, f64),
+    pub term: String,
+    pub points: Vec<f64>,
+}
+
+impl Shape {
+    /// The points as FLL writes them: `a b c` for a Triangle, `a b c d` for a Trapezoid.
+    pub fn fll_points(&self) -> Vec<f64> {
+        match *self {
+            Shape::Triangle { a, b, c } => vec![a, b, c],
+            Shape::Trapezoid { a, b, c, d } => vec![a, b, c, d],
+        }
+    }
+
+    /// The same kind of shape with other points (as many as `fll_points` gives).
+    fn with_fll_points(&self, p: &[f64]) -> std::result::Result<Shape, String> {
+        match (*self, p) {
+            (Shape::Triangle { .. }, &[a, b, c]) => Ok(Shape::Triangle { a, b, c }),
+            (Shape::Trapezoid { .. }, &[a, b, c, d]) => Ok(Shape::Trapezoid { a, b, c, d }),
+            _ => Err(format!(
+                "a {} needs {} points, got {}",
+                self.type_name(),
+                self.fll_points().len(),
+                p.len()
+            )),
+        }
+    }
+}
+
+impl Engine {
+    /// Every term's points: the inputs' terms in order, then the output's.
+    pub fn term_points(&self) -> Vec<TermPoints> {
+        let inputs = self.inputs.iter().map(|v| (&v.name, v.range, &v.terms));
+        let outputs = self.outputs.iter().map(|v| (&v.name, v.range, &v.terms));
+        inputs
+            .chain(outputs)
+            .flat_map(|(name, range, terms)| {
+                terms.iter().map(move |t| TermPoints {
+                    variable: name.clone(),
+                    range,
+                    term: t.name.clone(),
+                    points: t.shape.fll_points(),
+                })
+            })
+            .collect()
+    }
+
+    /// The same engine (names, ranges, rules) with every term's points replaced, in
+    /// `term_points` order; checked and compiled as any new engine is.
+    pub fn with_term_points(&self, points: &[Vec<f64>]) -> Result<Engine> {
+        let n = self.term_points().len();
+        if points.len() != n {
+            return Err(Error::Engine(format!(
+                "expected the points of {n} terms, got {}",
+                points.len()
+            )));
+        }
+        let mut next = points.iter();
+        let mut reshape = |var: &str, terms: &[Term]| -> Result<Vec<Term>> {
+            terms
+                .iter()
+                .map(|t| {
+                    let p = next.next().expect("counted above");
+                    let shape = t
+                        .shape
+                        .with_fll_points(p)
+                        .map_err(|m| Error::Engine(format!("term `{}` of `{var}`: {m}", t.name)))?;
+                    Term::new(&t.name, shape).map_err(|e| Error::Engine(format!("`{var}`: {e}")))
+                })
+                .collect()
+        };
+        let mut inputs = self.inputs.clone();
+        for v in &mut inputs {
+            v.terms = reshape(&v.name, &v.terms)?;
+        }
+        let mut output = self.outputs[0].clone();
+        output.terms = reshape(&output.name, &output.terms)?;
+        Engine::assemble(
+            self.name.clone(),
+            self.description.clone(),
+            inputs,
+            output,
+            self.rule_block.clone(),
+        )
+        .map_err(Error::Engine)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -978,5 +1071,31 @@ mod tests {
     fn engine_is_send_and_sync() {
         fn check<T: Send + Sync>() {}
         check::<Engine>();
+    }
+
+    #[test]
+    fn term_points_round_trip_and_are_checked() {
+        let files = [
+            include_str!("../../controllers/flc_t.fll"),
+            include_str!("../../controllers/flc_c.fll"),
+        ];
+        for text in files {
+            let e = Engine::from_fll(text).unwrap();
+            let tp = e.term_points();
+            let pts: Vec<Vec<f64>> = tp.iter().map(|t| t.points.clone()).collect();
+            assert_eq!(e.with_term_points(&pts).unwrap(), e);
+            let mut moved = pts.clone();
+            moved[0] = moved[0].iter().map(|v| v + 0.5).collect();
+            let m = e.with_term_points(&moved).unwrap();
+            assert_eq!(m.term_points()[0].points, moved[0]);
+            assert_eq!(m.rules(), e.rules());
+            let mut bad = pts.clone();
+            bad[1].reverse();
+            assert!(matches!(e.with_term_points(&bad), Err(Error::Engine(_))));
+            assert!(e.with_term_points(&pts[1..]).is_err());
+            let mut short = pts.clone();
+            short[0].pop();
+            assert!(e.with_term_points(&short).is_err());
+        }
     }
 }

@@ -108,6 +108,24 @@ impl PyEngine {
             .collect()
     }
 
+    /// Every term's points, inputs first then the output: `(variable, (lo, hi), term,
+    /// points)`, 3 points for a Triangle and 4 for a Trapezoid.
+    #[allow(clippy::type_complexity)]
+    fn term_points(&self) -> Vec<(String, (f64, f64), String, Vec<f64>)> {
+        self.engine
+            .term_points()
+            .into_iter()
+            .map(|t| (t.variable, t.range, t.term, t.points))
+            .collect()
+    }
+
+    /// The same engine with every term's points replaced (in `term_points` order), checked
+    /// as a new engine is (`ValueError` naming the term).
+    fn with_term_points(&self, points: Vec<Vec<f64>>) -> PyResult<Self> {
+        let engine = self.engine.with_term_points(&points).map_err(to_py)?;
+        Ok(PyEngine { engine })
+    }
+
     fn __eq__(&self, other: &PyEngine) -> bool {
         self.engine == other.engine
     }

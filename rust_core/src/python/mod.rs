@@ -18,8 +18,10 @@ mod fuzzy;
 
 use pyo3::prelude::*;
 
+use pyo3::types::{PyDict, PyTuple};
+
 use crate::control::MAX_ANGLE_DEG;
-use crate::task::OBS_DIM;
+use crate::task::{Outcome, ResetRange, Tolerance, OBS_BOUND, OBS_DIM};
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -27,6 +29,19 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<episode::PyEpisode>()?;
     m.add("OBS_DIM", OBS_DIM)?;
     m.add("MAX_ANGLE_DEG", MAX_ANGLE_DEG)?;
+    m.add("OBS_BOUND", OBS_BOUND)?;
+    let names = Outcome::ALL.map(Outcome::name);
+    m.add("OUTCOMES", PyTuple::new(m.py(), names)?)?;
+    let tolerances = PyDict::new(m.py());
+    for (name, t) in Tolerance::PRESETS {
+        tolerances.set_item(name, (t.x, t.alpha_deg))?;
+    }
+    m.add("TOLERANCES", tolerances)?;
+    let ranges = PyDict::new(m.py());
+    for (name, r) in [("random", ResetRange::RANDOM), ("hard", ResetRange::HARD)] {
+        ranges.set_item(name, (r.x, r.y, r.alpha_deg, r.beta_deg))?;
+    }
+    m.add("RESET_RANGES", ranges)?;
     m.add("BATCH_KERNEL", crate::batch::kernel_isa())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<batch::PyBatch>()?;

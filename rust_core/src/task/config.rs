@@ -29,16 +29,22 @@ impl Tolerance {
         alpha_deg: 2.0,
     };
 
+    /// The named presets, in the order the API lists them.
+    pub const PRESETS: [(&'static str, Tolerance); 2] = [
+        ("standard", Tolerance::STANDARD),
+        ("strict", Tolerance::STRICT),
+    ];
+
     pub fn preset(name: &str) -> Result<Tolerance> {
-        match name {
-            "standard" => Ok(Tolerance::STANDARD),
-            "strict" => Ok(Tolerance::STRICT),
-            other => Err(Error::UnknownName {
+        Tolerance::PRESETS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|&(_, t)| t)
+            .ok_or_else(|| Error::UnknownName {
                 field: "tolerance",
-                value: other.to_string(),
+                value: name.to_string(),
                 allowed: "'standard' or 'strict'",
-            }),
-        }
+            })
     }
 }
 
@@ -52,19 +58,21 @@ pub struct ResetRange {
 }
 
 impl Default for ResetRange {
-    /// The standard box (docs/architecture.md): x in [-80, 80], y in [100, 200],
-    /// alpha in [-60, 60], beta in [-30, 30].
     fn default() -> Self {
-        ResetRange {
-            x: (-80.0, 80.0),
-            y: (100.0, 200.0),
-            alpha_deg: (-60.0, 60.0),
-            beta_deg: (-30.0, 30.0),
-        }
+        ResetRange::RANDOM
     }
 }
 
 impl ResetRange {
+    /// The standard box, the env's reset distribution and the `random` suite's: x in
+    /// [-80, 80], y in [100, 200], alpha in [-60, 60], beta in [-30, 30].
+    pub const RANDOM: ResetRange = ResetRange {
+        x: (-80.0, 80.0),
+        y: (100.0, 200.0),
+        alpha_deg: (-60.0, 60.0),
+        beta_deg: (-30.0, 30.0),
+    };
+
     /// The `hard` suite's wider box.
     pub const HARD: ResetRange = ResetRange {
         x: (-100.0, 100.0),
