@@ -89,6 +89,19 @@ def test_wrappers_that_read_the_spec():
     assert steps == 7 and info["episode"]["l"] == 7 and info["outcome"] == "truncated"
 
 
+def test_vector_record_episode_statistics_and_spec_follow_the_limit():
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics
+
+    envs = RecordEpisodeStatistics(gym.make_vec(ENV_ID, num_envs=3, max_episode_steps=9))
+    assert envs.unwrapped.spec.max_episode_steps == 9
+    envs.reset(seed=0)
+    for _ in range(8):
+        assert not envs.step(np.zeros((3, 1), np.float32))[3].any()
+    _, _, _, truncated, infos = envs.step(np.zeros((3, 1), np.float32))
+    assert truncated.all()
+    assert list(infos["episode"]["l"]) == [9, 9, 9] and list(infos["outcome"]) == ["truncated"] * 3
+
+
 def test_pickled_stack_and_recreated_spec_continue_the_same():
     # Gymnasium's own test_pickling_env_stack / test_full_integration, on this env.
     def stack():

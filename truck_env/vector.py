@@ -11,6 +11,7 @@ and, for large N, splits the work across threads. See ``docs/architecture.md``.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -328,6 +329,7 @@ class TruckTrailerVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         flc_c: Any = None,
     ):
+        self._spec = None
         autoreset = _autoreset_mode(autoreset_mode)
         if render_mode is not None:
             _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
@@ -358,6 +360,20 @@ class TruckTrailerVectorEnv(VectorEnv):
     @property
     def max_episode_steps(self) -> int:
         return self.config.max_episode_steps
+
+    @property
+    def spec(self):
+        """The ``EnvSpec`` that ``gymnasium.make_vec`` set, its ``max_episode_steps`` this env's
+        own step limit (``make_vec`` leaves the registered 1000 there whatever the limit)."""
+        spec = self._spec
+        if spec is not None and spec.max_episode_steps != self.config.max_episode_steps:
+            spec = copy.copy(spec)
+            spec.max_episode_steps = self.config.max_episode_steps
+        return spec
+
+    @spec.setter
+    def spec(self, value) -> None:
+        self._spec = value
 
     @property
     def parallel_threshold(self) -> int:
@@ -488,7 +504,7 @@ class TruckTrailerVectorEnv(VectorEnv):
             "seeded": self._c.seeded,
             "started": self._c.started,
             "snapshot": self._c.batch.snapshot(),
-            "spec": self.spec,
+            "spec": self._spec,
             "paths": self._c.paths,
         }
 
@@ -499,7 +515,7 @@ class TruckTrailerVectorEnv(VectorEnv):
         self._c.seeded = state["seeded"]
         self._c.started = state["started"]
         self._c.batch.restore(state["snapshot"])
-        self.spec = state["spec"]
+        self._spec = state["spec"]
         self._c.paths = state["paths"]
 
 
