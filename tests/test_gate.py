@@ -506,7 +506,9 @@ def test_step_summary_without_a_gate_and_in_a_missing_directory(capsys, tmp_path
 def test_exit_codes_of_the_real_process(tmp_path, fll):
     p, weaken = fll
     b = tmp_path / "base.json"
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # the interpreter's own truck_env (the dev venv's editable install, or the installed wheel
+    # under scripts/test-wheel), never the source tree put first on the path
+    env = dict(os.environ)
     env.pop("GITHUB_STEP_SUMMARY", None)
     base = [PY, "-m", "truck_env.cli", "eval", "--no-progress", "--suite", "grid", "--policy",
             "fuzzy", "--fll-t", str(p)]  # fmt: skip

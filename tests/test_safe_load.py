@@ -54,7 +54,9 @@ def one_line_error(capsys, *args) -> str:
 
 
 def subprocess_cli(*args):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # the interpreter's own truck_env (the dev venv's editable install, or the installed wheel
+    # under scripts/test-wheel), never the source tree put first on the path
+    env = dict(os.environ)
     return subprocess.run(
         [sys.executable, "-m", "truck_env.cli", *args], capture_output=True, text=True, env=env
     )
