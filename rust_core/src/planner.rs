@@ -123,9 +123,9 @@ fn steer_laws() -> Vec<Law> {
     let mut laws = vec![Law::Fuzzy];
     for kx in [0.4, 0.8, 1.6, 3.2] {
         for amax in [20.0, 40.0, 60.0, 80.0] {
-            for ka in [0.5, 1.0, 2.0] {
-                for bmax in [10.0, 25.0, 45.0, 70.0] {
-                    for kb in [1.0, 4.0] {
+            for ka in [0.5, 1.0, 2.0, 4.0] {
+                for bmax in [10.0, 25.0, 45.0, 70.0, 85.0, 89.0] {
+                    for kb in [1.0, 2.0] {
                         laws.push(Law::Linear {
                             kx,
                             amax,

@@ -8,13 +8,15 @@
 //! - `config`: `TaskConfig`;
 //! - `episode`: `Episode`;
 //! - `batch`: `Batch`;
-//! - `fuzzy`: `Engine` and `FuzzyPolicy`.
+//! - `fuzzy`: `Engine` and `FuzzyPolicy`;
+//! - `planner`: `Planner`.
 
 mod batch;
 mod config;
 mod convert;
 mod episode;
 mod fuzzy;
+mod planner;
 
 use pyo3::prelude::*;
 
@@ -32,5 +34,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<batch::PyBatch>()?;
     m.add_class::<fuzzy::PyEngine>()?;
     m.add_class::<fuzzy::PyFuzzyPolicy>()?;
+    m.add_class::<planner::PyPlanner>()?;
+    m.add("PLANNER_ACTION_SCALE", crate::planner::ACTION_SCALE)?;
     Ok(())
 }
