@@ -15,6 +15,8 @@ OBS_DIM: int
 MAX_ANGLE_DEG: float
 #: The build of the batch kernel this CPU runs: "avx2" (4 lanes) or "baseline" (SSE2 on x86-64).
 BATCH_KERNEL: str
+#: The planner's actions are multiples of 1 / PLANNER_ACTION_SCALE (16384): exact in float32.
+PLANNER_ACTION_SCALE: float
 
 State = tuple[float, float, float, float]
 
@@ -157,3 +159,34 @@ class FuzzyPolicy:
         self, flc_t: Engine, flc_c: Engine, x_limit: float = 100.0, jackknife: float = 90.0
     ) -> None: ...
     def act(self, obs: npt.NDArray[np.float32], output: str) -> npt.NDArray[np.float32]: ...
+
+class Planner:
+    """The reference planner (truck_core::planner) for one task and action mode
+    ("steer" or "setpoint")."""
+
+    def __init__(
+        self,
+        config: TaskConfig,
+        action_mode: str = "steer",
+        flc_c_fll: str | None = None,
+        seed: int = 0,
+        budget: int = 20000,
+    ) -> None: ...
+    def plan(
+        self, state: State, max_steps: int | None = None
+    ) -> tuple[npt.NDArray[np.float64], str, float, int]: ...
+    def plan_many(
+        self, states: npt.NDArray[np.float64], max_steps: int | None = None
+    ) -> list[tuple[npt.NDArray[np.float64], str, float, int]]: ...
+    def act(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
+    def reset(self) -> None: ...
+    @property
+    def searches(self) -> int: ...
+    @property
+    def action_mode(self) -> str: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def budget(self) -> int: ...
+    @property
+    def n_laws(self) -> int: ...

@@ -4,7 +4,11 @@
 - ``FLCTPolicy``: FLC_T alone, outputs beta': for ``"setpoint"`` (the env's inner FLC_C closes
   the loop, i.e. the paper's whole system) and ``"hitch"`` (the paper's "FLC_T alone" run).
 
-Both take single observations of shape (4,) or batches (n, 4) and return actions of shape
+``PlannerPolicy`` is the reference planner (``truck_core::planner``): a search over steering
+sequences on the core's own step, for ``"steer"`` and ``"setpoint"``; it plans from the state
+an observation encodes and follows the plan, planning afresh when it stops docking.
+
+All take single observations of shape (4,) or batches (n, 4) and return actions of shape
 (1,) or (n, 1), so anything that evaluates an SB3 model (``evaluate_policy``, a loop over
 ``model.predict``) evaluates them too. Inference runs in Rust.
 """
@@ -16,9 +20,10 @@ import os
 import numpy as np
 
 from truck_env import _core
+from truck_env.config import make_config
 from truck_env.fuzzy import FuzzyController, as_controller
 
-__all__ = ["CascadedFuzzyPolicy", "FLCTPolicy", "policy_for_mode"]
+__all__ = ["CascadedFuzzyPolicy", "FLCTPolicy", "PlannerPolicy", "policy_for_mode"]
 
 Source = FuzzyController | str | os.PathLike[str] | None
 
@@ -72,3 +77,93 @@ def policy_for_mode(mode: str, flc_t: Source = None, flc_c: Source = None) -> _F
     if mode in ("setpoint", "hitch"):
         return FLCTPolicy(flc_t, flc_c)
     raise ValueError(f"unknown action_mode {mode!r}: allowed 'steer', 'setpoint', 'hitch'")
+
+
+class PlannerPolicy:
+    """The reference planner as a policy (``action_mode`` ``"steer"`` or ``"setpoint"``).
+
+    It must know the task the env runs: ``dynamics``, ``tolerance`` (or ``tol_x``,
+    ``tol_alpha``), ``max_episode_steps`` and, in setpoint mode, the env's ``flc_c``. From each
+    observation it recovers the state (to float32 precision), continues the plan it made for
+    that env if the plan still docks from there (one rollout), and otherwise searches a new
+    plan (the laws, then CEM with ``budget`` rollouts, seeded by ``seed``). It keeps the plans
+    of the last call's observations: call ``reset()`` between unrelated runs (the same calls
+    give the same actions, bit for bit). Actions are multiples of 1/16384.
+    """
+
+    def __init__(
+        self,
+        action_mode: str = "steer",
+        *,
+        dynamics: str = "paper",
+        tolerance: str = "standard",
+        tol_x: float | None = None,
+        tol_alpha: float | None = None,
+        max_episode_steps: int | None = None,
+        flc_c: Source = None,
+        seed: int = 0,
+        budget: int = 20000,
+    ):
+        if action_mode not in ("steer", "setpoint"):
+            raise ValueError(
+                f"the planner supports action_mode 'steer' and 'setpoint', got {action_mode!r}"
+            )
+        for name, v in (("seed", seed), ("budget", budget)):
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
+                raise ValueError(f"invalid {name} = {v!r}: allowed an integer >= 0")
+        self.modes = (action_mode,)
+        self.action_mode = action_mode
+        self._args = dict(
+            action_mode=action_mode,
+            dynamics=dynamics,
+            tolerance=tolerance,
+            tol_x=tol_x,
+            tol_alpha=tol_alpha,
+            max_episode_steps=max_episode_steps,
+            flc_c=flc_c,
+            seed=seed,
+            budget=budget,
+        )
+        self.config = make_config(
+            dynamics=dynamics,
+            tolerance=tolerance,
+            tol_x=tol_x,
+            tol_alpha=tol_alpha,
+            max_episode_steps=max_episode_steps,
+        )
+        fll = None if flc_c is None else as_controller(flc_c, "flc_c").engine.to_fll()
+        self._core = _core.Planner(self.config, action_mode, fll, int(seed), int(budget))
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """SB3's signature: returns ``(actions, state)``."""
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        if obs.shape[-1:] != (4,) or obs.ndim not in (1, 2):
+            raise ValueError(f"observation must have shape (4,) or (n, 4), got {obs.shape}")
+        actions = self._core.act(np.ascontiguousarray(obs.reshape(-1, 4)))
+        return (actions[0] if single else actions), state
+
+    def __call__(self, observation):
+        return self.predict(observation)[0]
+
+    def plan(self, state, max_steps: int | None = None):
+        """A plan from the exact start ``(x, y, alpha, beta)`` (degrees):
+        ``(actions, outcome, value, rollouts)``."""
+        return self._core.plan(tuple(float(v) for v in state), max_steps)
+
+    def reset(self) -> None:
+        """Forgets the plans being followed."""
+        self._core.reset()
+
+    @property
+    def searches(self) -> int:
+        """Full searches run by ``predict`` so far."""
+        return self._core.searches
+
+    def __reduce__(self):
+        args = dict(self._args)
+        return (_planner_from_kwargs, (args,))
+
+
+def _planner_from_kwargs(kwargs):
+    return PlannerPolicy(**kwargs)

@@ -32,7 +32,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     g.add_argument(
         "--policy", action="append", default=[], metavar="NAME",
         help="fuzzy (the cascade), fuzzy-tuned (the tuned preset), flc-t (FLC_T alone, hitch "
-        "mode), module:function (a "
+        "mode), planner (the reference planner, steer mode or --mode setpoint; one dynamics), "
+        "module:function (a "
         "callable on observations (n, 4) -> actions (n, 1)) or a model .zip; repeatable",
     )  # fmt: skip
     g.add_argument(
@@ -204,6 +205,19 @@ def run(args: argparse.Namespace) -> int:
     names = list(args.policy)
     if not names and not args.model and not args.compare:
         names = ["fuzzy"]
+    dyn: list[str] = []
+    for d in args.dynamics or ["paper"]:
+        dyn += ["paper", "kinematic"] if d == "both" else [d]
+    dyn = list(dict.fromkeys(dyn))
+    if "planner" in names + list(args.compare) and len(dyn) > 1:
+        raise ValueError("--policy planner plans on one dynamics: give one --dynamics")
+    task = {
+        "dynamics": dyn[0],
+        "tolerance": args.tolerance,
+        "tol_x": args.tol_x,
+        "tol_alpha": args.tol_alpha,
+        "max_steps": args.max_steps,
+    }
     policies = resolve_policies(
         names,
         models=args.model,
@@ -215,10 +229,8 @@ def run(args: argparse.Namespace) -> int:
         safe_load=args.safe_load,
         net_arch=args.net_arch,
         activation=args.activation,
+        task=task,
     )
-    dyn: list[str] = []
-    for d in args.dynamics or ["paper"]:
-        dyn += ["paper", "kinematic"] if d == "both" else [d]
     run = evaluate
     if args.ray:
         from truck_env.evaluation.distributed import evaluate_distributed

@@ -6,6 +6,9 @@ Policies (``resolve_policies``):
   by the env's FLC_C (a user FLC_C, ``fll_c``, becomes the env's inner loop).
 - ``fuzzy-tuned``: the same with the ``tuned`` preset pair (``truck-env tune``).
 - ``flc-t``: FLC_T alone (``FLCTPolicy`` in ``hitch`` mode, the paper's "FLC_T alone" run).
+- ``planner``: the reference planner (``PlannerPolicy``), in ``steer`` mode (or ``mode`` if
+  that is ``setpoint``); it plans on the task ``task`` names (``dynamics``, ``tolerance``,
+  ``tol_x``, ``tol_alpha``, ``max_steps``), so it is built for one dynamics.
 - ``module:function``: any callable on batched observations ``(n, 4)`` returning actions
   ``(n, 1)`` (or ``(n,)``), in action mode ``mode``; an object with SB3's ``predict`` works.
 - a ``.zip`` path (``--model``): a Stable-Baselines3 model, ``predict(obs,
@@ -29,7 +32,7 @@ import numpy as np
 
 from truck_env.config import ACTION_MODES
 from truck_env.fuzzy import FuzzyController
-from truck_env.policies import FLCTPolicy
+from truck_env.policies import FLCTPolicy, PlannerPolicy
 
 SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
 
@@ -56,6 +59,37 @@ def _fuzzy_policy(name: str, fll_t, fll_c) -> Policy:
         return Policy(name, "setpoint", p, "fuzzy", source, env)
     p = FLCTPolicy(fll_t)
     return Policy(name, "hitch", p, "fuzzy", source)
+
+
+PLANNER_MODES = ("steer", "setpoint")
+
+
+def planner_policy(mode: str | None = None, task: dict[str, Any] | None = None) -> Policy:
+    """The ``planner`` row: ``PlannerPolicy`` for ``task`` (keys ``dynamics``, ``tolerance``,
+    ``tol_x``, ``tol_alpha``, ``max_steps``, ``seed``, ``budget``; all optional)."""
+    mode = mode or "steer"
+    if mode not in PLANNER_MODES:
+        raise ValueError(f"the planner runs in mode steer or setpoint, not {mode!r}")
+    t = dict(task or {})
+    unknown = set(t) - {"dynamics", "tolerance", "tol_x", "tol_alpha", "max_steps", "seed", "budget"}
+    if unknown:
+        raise ValueError(f"unknown planner settings: {', '.join(sorted(unknown))}")
+    p = PlannerPolicy(
+        mode,
+        dynamics=t.get("dynamics", "paper"),
+        tolerance=t.get("tolerance", "standard"),
+        tol_x=t.get("tol_x"),
+        tol_alpha=t.get("tol_alpha"),
+        max_episode_steps=t.get("max_steps"),
+        seed=t.get("seed", 0),
+        budget=t.get("budget", 20000),
+    )
+    source = {
+        "dynamics": t.get("dynamics", "paper"),
+        "seed": t.get("seed", 0),
+        "budget": t.get("budget", 20000),
+    }
+    return Policy("planner", mode, p, "planner", source)
 
 
 def sb3_policy(model: Any, mode: str, name: str, source: dict | None = None) -> Policy:
@@ -146,12 +180,14 @@ def resolve_policies(
     safe_load: bool = False,
     net_arch: list[int] | None = None,
     activation: str | None = None,
+    task: dict[str, Any] | None = None,
 ) -> list[Policy]:
     """Builds the policies in report order: ``compare_with`` (shipped controllers), then
     ``policies`` (``--fll-t/--fll-c`` apply to fuzzy and flc-t here), then ``models``.
     With ``safe_load``, every model ``.zip`` is read by ``safe_model.load_safe`` (weights
     only, architecture from its manifest, ``algo``, ``net_arch``, ``activation`` and an
-    explicit ``mode``); ``mode=None`` means the default, ``setpoint`` (or a safe archive's)."""
+    explicit ``mode``); ``mode=None`` means the default, ``setpoint`` (or a safe archive's).
+    ``task`` is the task the ``planner`` plans on (see ``planner_policy``)."""
     if mode is not None and mode not in ACTION_MODES:
         raise ValueError(f"unknown mode {mode!r}: allowed {', '.join(ACTION_MODES)}")
     out: list[Policy] = []
@@ -179,12 +215,14 @@ def resolve_policies(
                 tag = ",".join(Path(s).stem for s in (t, c) if s)
                 p.name = f"{name}[{tag}]"
             return p
+        if name == "planner":
+            return planner_policy(mode, task)
         if ":" in name:
             return _load_callable(name, mode or "setpoint")
         if name.endswith(".zip"):
             return model(name)
         raise ValueError(
-            f"unknown policy {name!r}: allowed fuzzy, fuzzy-tuned, flc-t, module:function or a "
+            f"unknown policy {name!r}: allowed fuzzy, fuzzy-tuned, flc-t, planner, module:function or a "
             "model .zip"
         )
 

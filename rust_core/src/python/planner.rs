@@ -1,0 +1,173 @@
+//! `Planner`: the reference planner (`crate::planner`) from Python.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use rayon::prelude::*;
+
+use super::config::PyTaskConfig;
+use super::convert::{py_shape, to_py};
+use crate::control::{tracker_for, ActionMode};
+use crate::dynamics::State;
+use crate::planner::{Follower, Plan, Planner, Settings};
+use crate::task::OBS_DIM;
+
+/// The planner for one task and action mode; `act` is its policy on observations.
+#[pyclass(module = "truck_env._core", name = "Planner")]
+pub struct PyPlanner {
+    follower: Follower,
+}
+
+type PlanTuple<'py> = (Bound<'py, PyArray1<f64>>, &'static str, f64, u64);
+
+fn plan_tuple<'py>(py: Python<'py>, p: Plan) -> PlanTuple<'py> {
+    (
+        PyArray1::from_vec(py, p.actions),
+        p.outcome.name(),
+        p.value,
+        p.rollouts,
+    )
+}
+
+impl PyPlanner {
+    fn planner(&self) -> &Planner {
+        self.follower.planner()
+    }
+
+    fn start(&self, (x, y, a, b): (f64, f64, f64, f64)) -> PyResult<State> {
+        self.planner()
+            .config()
+            .initial_state(x, y, a, b)
+            .map_err(to_py)
+    }
+
+    fn limit(&self, max_steps: Option<u32>) -> PyResult<u32> {
+        match max_steps {
+            Some(0) => Err(PyValueError::new_err(
+                "invalid max_steps = 0: allowed an integer >= 1",
+            )),
+            Some(m) => Ok(m),
+            None => Ok(self.planner().config().max_steps),
+        }
+    }
+}
+
+#[pymethods]
+impl PyPlanner {
+    #[new]
+    #[pyo3(signature = (config, action_mode = "steer", flc_c_fll = None, seed = 0, budget = 20000))]
+    fn new(
+        config: &PyTaskConfig,
+        action_mode: &str,
+        flc_c_fll: Option<&str>,
+        seed: u64,
+        budget: u32,
+    ) -> PyResult<Self> {
+        let mode = ActionMode::from_name(action_mode).map_err(to_py)?;
+        let tracker = tracker_for(mode, flc_c_fll).map_err(to_py)?;
+        let planner =
+            Planner::new(config.cfg, mode, tracker, Settings { seed, budget }).map_err(to_py)?;
+        Ok(PyPlanner {
+            follower: Follower::new(planner),
+        })
+    }
+
+    /// Searches a plan from the exact start `(x, y, alpha_deg, beta_deg)` with at most
+    /// `max_steps` steps (the config's limit by default). Returns
+    /// `(actions, outcome, value, rollouts)`.
+    #[pyo3(signature = (state, max_steps = None))]
+    fn plan<'py>(
+        &self,
+        py: Python<'py>,
+        state: (f64, f64, f64, f64),
+        max_steps: Option<u32>,
+    ) -> PyResult<PlanTuple<'py>> {
+        let s = self.start(state)?;
+        let m = self.limit(max_steps)?;
+        let p = self.planner();
+        let plan = py.detach(|| p.plan(&s, m));
+        Ok(plan_tuple(py, plan))
+    }
+
+    /// `plan` for every row of `states` (n, 4), in parallel; a list of its tuples.
+    #[pyo3(signature = (states, max_steps = None))]
+    fn plan_many<'py>(
+        &self,
+        py: Python<'py>,
+        states: PyReadonlyArray2<'py, f64>,
+        max_steps: Option<u32>,
+    ) -> PyResult<Vec<PlanTuple<'py>>> {
+        if states.shape()[1] != 4 {
+            return Err(PyValueError::new_err(format!(
+                "states must have shape (n, 4), got {}",
+                py_shape(states.shape())
+            )));
+        }
+        let a = states.as_array();
+        let starts = a
+            .rows()
+            .into_iter()
+            .map(|r| self.start((r[0], r[1], r[2], r[3])))
+            .collect::<PyResult<Vec<State>>>()?;
+        let m = self.limit(max_steps)?;
+        let p = self.planner();
+        let plans: Vec<Plan> = py.detach(|| starts.par_iter().map(|s| p.plan(s, m)).collect());
+        Ok(plans.into_iter().map(|p| plan_tuple(py, p)).collect())
+    }
+
+    /// The policy: actions (n, 1) float32 for observations (n, 4) float32, following the plans
+    /// of the previous call's observations where they continue.
+    fn act<'py>(
+        &mut self,
+        py: Python<'py>,
+        obs: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let a = obs.as_array();
+        if a.shape()[1] != OBS_DIM {
+            return Err(PyValueError::new_err(format!(
+                "observations must have shape (n, {OBS_DIM}), got {}",
+                py_shape(a.shape())
+            )));
+        }
+        if a.iter().any(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err("observations must be finite"));
+        }
+        let n = a.shape()[0];
+        let states: Vec<State> = a
+            .rows()
+            .into_iter()
+            .map(|r| self.follower.state_of(&[r[0], r[1], r[2], r[3]]))
+            .collect();
+        let f = &mut self.follower;
+        let out = py.detach(|| f.act(&states));
+        let out: Vec<f32> = out.into_iter().map(|v| v as f32).collect();
+        PyArray1::from_vec(py, out).reshape([n, 1])
+    }
+
+    /// Forgets the plans being followed.
+    fn reset(&mut self) {
+        self.follower.clear();
+    }
+
+    /// Full searches `act` has run.
+    #[getter]
+    fn searches(&self) -> u64 {
+        self.follower.searches
+    }
+    #[getter]
+    fn action_mode(&self) -> &'static str {
+        self.planner().mode().name()
+    }
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.planner().settings().seed
+    }
+    #[getter]
+    fn budget(&self) -> u32 {
+        self.planner().settings().budget
+    }
+    #[getter]
+    fn n_laws(&self) -> usize {
+        self.planner().laws().len()
+    }
+}

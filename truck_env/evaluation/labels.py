@@ -1,0 +1,303 @@
+"""Feasibility labels of a suite: what is possible, as a versioned, verifiable file.
+
+``certify`` searches every case of a built-in suite with the reference planner
+(``truck_core::planner``, a stated seed and budget) and labels it:
+
+- ``dockable``: with its proof, the action sequence from the exact start; replayed through a
+  fresh ``TruckTrailerEnv`` it docks at its last action, bit for bit;
+- ``unproven``: no docking sequence found within the budget; the best attempt is stored;
+- ``infeasible``: only with a stored proof of infeasibility (none is produced yet, so no case
+  is labelled infeasible).
+
+## Label file (``schema: "truck-env/labels/1"``)
+
+```
+{"schema": "truck-env/labels/1",
+ "suite": {"name", "version", "params", "n", "digest"},   # digest: sha256 of the cases' float64
+ "task": {"dynamics", "mode", "tolerance", "tol_x", "tol_alpha", "max_steps"},
+ "search": {"method": "truck_core::planner", "seed", "budget"},
+ "truck_env_version", "action_scale": 16384,
+ "counts": {"dockable", "unproven", "infeasible"},
+ "cases": [{"case", "start": [x, y, alpha, beta], "label", "outcome", "steps",
+            "actions": base64 of little-endian int16 k, the actions being k / action_scale}, ...]}
+```
+
+The file holds no timings, so the same command writes the same bytes. ``verify`` replays every
+stored sequence in a fresh env (dockable ones must dock at their last action, unproven ones
+must end as stored) after checking the file is for this truck-env's version of the suite
+(``LabelMismatch`` otherwise). ``ceiling`` scores an eval report against the labels.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from truck_env import _core
+from truck_env.config import make_config
+from truck_env.env import TruckTrailerEnv
+from truck_env.evaluation.suites import VERSIONS, Suite, make_suite
+
+SCHEMA = "truck-env/labels/1"
+LABELS = ("dockable", "unproven", "infeasible")
+SCALE = int(_core.PLANNER_ACTION_SCALE)
+#: Where the shipped label files live (package data).
+SHIPPED = Path(__file__).resolve().parent.parent / "labels"
+
+
+class LabelMismatch(ValueError):
+    """A label file for another suite version, other cases or another schema."""
+
+
+def digest(cases: np.ndarray) -> str:
+    """sha256 of the cases as contiguous float64 (n, 4)."""
+    a = np.ascontiguousarray(np.asarray(cases, dtype="<f8").reshape(-1, 4))
+    return hashlib.sha256(a.tobytes()).hexdigest()
+
+
+def encode_actions(actions: np.ndarray) -> str:
+    k = np.rint(np.asarray(actions, dtype=np.float64) * SCALE)
+    if np.any(k / SCALE != actions) or np.any(np.abs(k) > SCALE):
+        raise ValueError("actions must be multiples of 1/16384 in [-1, 1]")
+    return base64.b64encode(k.astype("<i2").tobytes()).decode("ascii")
+
+
+def decode_actions(text: str) -> np.ndarray:
+    raw = base64.b64decode(text.encode("ascii"), validate=True)
+    if len(raw) % 2:
+        raise ValueError("actions: an odd number of bytes")
+    return np.frombuffer(raw, dtype="<i2").astype(np.float64) / SCALE
+
+
+@dataclass(frozen=True)
+class Task:
+    dynamics: str = "paper"
+    mode: str = "steer"
+    tolerance: str = "standard"
+    tol_x: float | None = None
+    tol_alpha: float | None = None
+    max_steps: int = 1000
+
+    def config(self):
+        return make_config(
+            dynamics=self.dynamics,
+            tolerance=self.tolerance,
+            tol_x=self.tol_x,
+            tol_alpha=self.tol_alpha,
+            max_episode_steps=self.max_steps,
+        )
+
+    def describe(self) -> dict[str, Any]:
+        cfg = self.config()
+        return {
+            "dynamics": self.dynamics,
+            "mode": self.mode,
+            "tolerance": self.tolerance,
+            "tol_x": cfg.tol_x,
+            "tol_alpha": cfg.tol_alpha,
+            "max_steps": self.max_steps,
+        }
+
+
+def _suite_block(suite: Suite) -> dict[str, Any]:
+    return {
+        "name": suite.name,
+        "version": suite.version,
+        "params": dict(suite.params),
+        "n": len(suite),
+        "digest": digest(suite.cases),
+    }
+
+
+def certify(
+    suite: Suite, task: Task, *, seed: int = 0, budget: int = 20000
+) -> dict[str, Any]:
+    """The label file (a dict) of ``suite`` under ``task``, searched with the planner."""
+    if task.mode not in ("steer", "setpoint"):
+        raise ValueError(f"certify runs in mode steer or setpoint, not {task.mode!r}")
+    for name, v in (("seed", seed), ("budget", budget)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"invalid {name} = {v!r}: allowed an integer >= 0")
+    planner = _core.Planner(task.config(), task.mode, None, seed, budget)
+    plans = planner.plan_many(np.ascontiguousarray(suite.cases, dtype=np.float64))
+    cases, counts = [], dict.fromkeys(LABELS, 0)
+    for i, (actions, outcome, _value, _rollouts) in enumerate(plans):
+        label = "dockable" if outcome == "docked" else "unproven"
+        counts[label] += 1
+        cases.append({
+            "case": i,
+            "start": [float(v) for v in suite.cases[i]],
+            "label": label,
+            "outcome": outcome,
+            "steps": len(actions),
+            "actions": encode_actions(actions),
+        })  # fmt: skip
+    return {
+        "schema": SCHEMA,
+        "suite": _suite_block(suite),
+        "task": task.describe(),
+        "search": {"method": "truck_core::planner", "seed": seed, "budget": budget},
+        "truck_env_version": _core.__version__,
+        "action_scale": SCALE,
+        "counts": counts,
+        "cases": cases,
+    }
+
+
+def dumps(labels: dict[str, Any]) -> str:
+    """The label file's text: one case per line, the same bytes for the same labels."""
+    head = {k: v for k, v in labels.items() if k != "cases"}
+    lines = [json.dumps(c, separators=(",", ":")) for c in labels["cases"]]
+    text = json.dumps(head, indent=1)[:-2] + ',\n "cases": [\n'
+    return text + ",\n".join(lines) + "\n ]\n}\n"
+
+
+def load(path: str | Path) -> dict[str, Any]:
+    """A label file, its schema and suite checked (``LabelMismatch`` naming the problem)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"label file not found: {p}")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{p}: not a JSON label file: {e}") from None
+    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
+        got = data.get("schema") if isinstance(data, dict) else type(data).__name__
+        raise LabelMismatch(f"{p}: schema {got!r}, expected {SCHEMA!r}")
+    try:
+        s = data["suite"]
+        name, version, n, dig = s["name"], s["version"], s["n"], s["digest"]
+        params = s.get("params", {})
+        data["task"]["mode"], data["cases"]  # noqa: B018 - presence checks
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"{p}: malformed label file (missing {e})") from None
+    if name not in VERSIONS:
+        raise LabelMismatch(f"{p}: labels for suite {name!r}, which truck-env does not have")
+    if version != VERSIONS[name]:
+        raise LabelMismatch(
+            f"{p}: labels for suite version {version}, this truck-env has {VERSIONS[name]}"
+        )
+    suite = make_suite(name, **params) if params else make_suite(name)
+    if len(suite) != n or digest(suite.cases) != dig or len(data["cases"]) != n:
+        raise LabelMismatch(f"{p}: labels for other cases than suite {version} {params}")
+    return data
+
+
+def _env(task: dict[str, Any]) -> TruckTrailerEnv:
+    return TruckTrailerEnv(
+        action_mode=task["mode"],
+        dynamics=task["dynamics"],
+        tol_x=task["tol_x"],
+        tol_alpha=task["tol_alpha"],
+        max_episode_steps=task["max_steps"],
+    )
+
+
+def replay(env: TruckTrailerEnv, start, actions: np.ndarray) -> tuple[str, int]:
+    """Replays ``actions`` from ``start``; ``(outcome, actions used)``, stopping at the end
+    of the episode (``running`` if the actions run out first)."""
+    env.reset(options={"state": tuple(float(v) for v in start)})
+    outcome = "running"
+    for k, a in enumerate(actions):
+        _, _, term, trunc, info = env.step(np.array([a], dtype=np.float64))
+        if term or trunc:
+            return info["outcome"], k + 1
+    return outcome, len(actions)
+
+
+def verify(data: dict[str, Any]) -> list[str]:
+    """Replays every stored sequence in a fresh env; one line per case that fails."""
+    env = _env(data["task"])
+    suite = data["suite"]
+    cases = make_suite(suite["name"], **suite["params"]).cases
+    failures = []
+    for c in data["cases"]:
+        i = c.get("case")
+        try:
+            label = c["label"]
+            actions = decode_actions(c["actions"])
+            if label not in LABELS:
+                raise ValueError(f"unknown label {label!r}")
+            if not np.array_equal(np.asarray(c["start"], dtype=np.float64), cases[i]):
+                raise ValueError("start differs from the suite's case")
+        except (KeyError, TypeError, ValueError, IndexError) as e:
+            failures.append(f"case {i}: malformed ({e})")
+            continue
+        if label == "infeasible":
+            failures.append(f"case {i}: infeasible without a checkable proof")
+            continue
+        outcome, used = replay(env, cases[i], actions)
+        if label == "dockable" and not (outcome == "docked" and used == len(actions)):
+            failures.append(
+                f"case {i}: dockable proof ended {outcome} after {used} of {len(actions)} actions"
+            )
+        elif label == "unproven" and (outcome, used) != (c.get("outcome"), len(actions)):
+            failures.append(
+                f"case {i}: stored attempt ended {outcome} after {used} of {len(actions)} "
+                f"actions, not {c.get('outcome')}"
+            )
+    env.close()
+    return failures
+
+
+def find_shipped(suite: Suite, task: dict[str, Any]) -> Path | None:
+    """The shipped label file for this suite (same version and cases) and task, if any."""
+    if not SHIPPED.is_dir():
+        return None
+    for p in sorted(SHIPPED.glob("*.json")):
+        try:
+            head = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            continue
+        if matches(head, suite, task):
+            return p
+    return None
+
+
+def matches(data: dict[str, Any], suite: Suite, task: dict[str, Any]) -> bool:
+    s, t = data.get("suite", {}), data.get("task", {})
+    return (
+        data.get("schema") == SCHEMA
+        and s.get("version") == suite.version
+        and s.get("digest") == digest(suite.cases)
+        and all(t.get(k) == v for k, v in task.items())
+    )
+
+
+def ceiling(report: dict[str, Any], data: dict[str, Any]) -> dict[str, Any]:
+    """Per policy of ``report`` (same dynamics and mode as the labels): success on the
+    certified-dockable cases and the gap to the ceiling."""
+    dockable = {c["case"] for c in data["cases"] if c["label"] == "dockable"}
+    n = data["suite"]["n"]
+    t = data["task"]
+    rows = []
+    for r in report["policies"]:
+        if r["dynamics"] != t["dynamics"]:
+            continue
+        docked = {e["case"] for e in r["episodes"] if e["outcome"] == "docked"}
+        hit = len(docked & dockable)
+        rows.append({
+            "name": r["name"],
+            "dynamics": r["dynamics"],
+            "mode": r["mode"],
+            "labels_mode": t["mode"],
+            "dockable": len(dockable),
+            "docked_of_dockable": hit,
+            "success_on_dockable": hit / len(dockable) if dockable else None,
+            "gap_to_ceiling": len(dockable) / n - r["metrics"]["success_rate"],
+        })  # fmt: skip
+    return {
+        "labels": {
+            "suite": data["suite"]["version"],
+            "task": t,
+            "counts": data["counts"],
+            "ceiling": len(dockable) / n,
+        },
+        "policies": rows,
+    }
