@@ -56,6 +56,10 @@ pub enum Law {
         bmax: f64,
         kb: f64,
     },
+    /// Holds the hitch angle at `beta` degrees (`theta = clamp(2 (beta - beta_now))`); in
+    /// setpoint mode the constant action `beta / 30`. Only an opening manoeuvre: near
+    /// |beta| = 90 the paper's rig turns almost in place.
+    Hold { beta: f64 },
 }
 
 /// The search's budget and seed.
@@ -107,6 +111,7 @@ pub struct Planner {
     tracker: Option<Arc<dyn SetpointTracker>>,
     cascade: Cascade,
     laws: Vec<Law>,
+    holds: Vec<Law>,
     settings: Settings,
 }
 
@@ -161,6 +166,20 @@ fn setpoint_laws() -> Vec<Law> {
     laws
 }
 
+fn holds(betas: &[f64]) -> Vec<Law> {
+    let mut out = Vec::new();
+    for &b in betas {
+        out.push(Law::Hold { beta: b });
+        if b != 0.0 {
+            out.push(Law::Hold { beta: -b });
+        }
+    }
+    out
+}
+
+/// Durations (steps) of the switching stage's opening holds.
+const HOLD_STEPS: [usize; 14] = [2, 4, 6, 8, 11, 15, 20, 26, 33, 41, 50, 60, 75, 90];
+
 /// splitmix64's finaliser.
 fn mix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -194,9 +213,9 @@ impl Planner {
     ) -> Result<Planner> {
         cfg.validate()?;
         crate::control::check_tracker(mode, tracker.as_deref())?;
-        let laws = match mode {
-            ActionMode::Steer => steer_laws(),
-            ActionMode::Setpoint => setpoint_laws(),
+        let (laws, holds) = match mode {
+            ActionMode::Steer => (steer_laws(), holds(&[89.0, 80.0, 60.0, 30.0, 0.0])),
+            ActionMode::Setpoint => (setpoint_laws(), holds(&[30.0, 15.0, 0.0])),
             _ => {
                 return Err(Error::Incompatible {
                     field: "action_mode",
@@ -210,6 +229,7 @@ impl Planner {
             tracker,
             cascade: Cascade::default(),
             laws,
+            holds,
             settings,
         })
     }
@@ -240,6 +260,13 @@ impl Planner {
                     self.cascade.theta_deg(beta_ref - beta)
                 } else {
                     beta_ref
+                }
+            }
+            Law::Hold { beta: b } => {
+                if steer {
+                    2.0 * (b - beta)
+                } else {
+                    b
                 }
             }
             Law::Linear {
@@ -359,11 +386,18 @@ impl Planner {
         order.sort_by(|&a, &b| first[b].value.total_cmp(&first[a].value));
         let mut best = (first[order[0]].value, Vec::new(), order[0]);
         if first[order[0]].outcome != Outcome::Docked {
-            let conts: Vec<usize> = order.iter().copied().take(CONTINUATIONS).collect();
-            let (v, prefix, law, used) = self.cem(s, max_steps, &conts, best.0);
+            let conts = self.continuations(&order);
+            let (v, prefix, law, used) = self.switching(s, max_steps, &conts, best.0);
             rollouts += used;
             if v > best.0 {
                 best = (v, prefix, law);
+            }
+            if best.0 < 1.0 {
+                let (v, prefix, law, used) = self.cem(s, max_steps, &conts, best.0);
+                rollouts += used;
+                if v > best.0 {
+                    best = (v, prefix, law);
+                }
             }
         }
         let (_, prefix, law) = best;
@@ -377,6 +411,60 @@ impl Planner {
             prefix,
             law,
         }
+    }
+
+    /// The laws that continue an opening: the best of the first pass, then a fixed spread
+    /// (the cascade and gentle to aggressive linear laws), without repeats.
+    fn continuations(&self, order: &[usize]) -> Vec<usize> {
+        let mut out: Vec<usize> = order.iter().copied().take(CONTINUATIONS).collect();
+        let n = self.laws.len();
+        for i in [0, n / 7, 2 * n / 7, 3 * n / 7, 4 * n / 7, 5 * n / 7, 6 * n / 7, n - 1] {
+            if !out.contains(&i) {
+                out.push(i);
+            }
+        }
+        out
+    }
+
+    /// The switching stage: hold a hitch angle for a while, then a continuation law. The
+    /// best `(value, prefix, law)` and the rollouts spent; stops at the first docking plan.
+    fn switching(
+        &self,
+        s: &State,
+        max_steps: u32,
+        conts: &[usize],
+        floor: f64,
+    ) -> (f64, Vec<f64>, usize, u64) {
+        let mut used = 0u64;
+        let mut best: (f64, Vec<f64>, usize) = (floor, Vec::new(), conts[0]);
+        for hold in &self.holds {
+            let mut prefix = Vec::new();
+            let mut st = *s;
+            let mut alive = true;
+            for &n in &HOLD_STEPS {
+                while alive && prefix.len() < n.min(max_steps as usize) {
+                    let a = quantize(self.law_action(hold, &st));
+                    let (next, o) = self.step(&st, a);
+                    prefix.push(a);
+                    st = next;
+                    alive = o == Outcome::Running;
+                }
+                if !alive {
+                    break;
+                }
+                for &l in conts {
+                    let r = self.rollout(s, &prefix, l, max_steps, None);
+                    used += 1;
+                    if r.value > best.0 {
+                        best = (r.value, prefix.clone(), l);
+                        if r.outcome == Outcome::Docked {
+                            return (best.0, best.1, best.2, used);
+                        }
+                    }
+                }
+            }
+        }
+        (best.0, best.1, best.2, used)
     }
 
     /// The CEM stage: the best `(value, prefix, law)` found and the rollouts spent; stops at
