@@ -418,7 +418,16 @@ impl Planner {
     fn continuations(&self, order: &[usize]) -> Vec<usize> {
         let mut out: Vec<usize> = order.iter().copied().take(CONTINUATIONS).collect();
         let n = self.laws.len();
-        for i in [0, n / 7, 2 * n / 7, 3 * n / 7, 4 * n / 7, 5 * n / 7, 6 * n / 7, n - 1] {
+        for i in [
+            0,
+            n / 7,
+            2 * n / 7,
+            3 * n / 7,
+            4 * n / 7,
+            5 * n / 7,
+            6 * n / 7,
+            n - 1,
+        ] {
             if !out.contains(&i) {
                 out.push(i);
             }
@@ -687,7 +696,10 @@ mod tests {
                 for tol in [Tolerance::STANDARD, Tolerance::STRICT] {
                     let p = planner(model, mode, tol);
                     for st in starts {
-                        let s = p.config().initial_state(st[0], st[1], st[2], st[3]).unwrap();
+                        let s = p
+                            .config()
+                            .initial_state(st[0], st[1], st[2], st[3])
+                            .unwrap();
                         let plan = p.plan(&s, p.config().max_steps);
                         let got = replay(&p, st, &plan.actions);
                         assert_eq!(got, plan.outcome, "{model:?} {mode:?} {tol:?} {st:?}");
@@ -731,8 +743,7 @@ mod tests {
     fn hitch_and_residual_modes_are_refused() {
         for mode in [ActionMode::Hitch, ActionMode::Residual] {
             let tracker = tracker_for(mode, None).unwrap();
-            let err =
-                Planner::new(TaskConfig::default(), mode, tracker, Settings::default()).err();
+            let err = Planner::new(TaskConfig::default(), mode, tracker, Settings::default()).err();
             assert!(err.unwrap().to_string().contains("'steer' and 'setpoint'"));
         }
     }

@@ -9,8 +9,9 @@ import os
 import sys
 from pathlib import Path
 
-from truck_env.config import ACTION_MODES
+from truck_env.config import ACTION_MODES, make_config
 from truck_env.evaluation import gate as gates
+from truck_env.evaluation import labels as lab
 from truck_env.evaluation.html import check_html_path, write_html
 from truck_env.evaluation.plots import plot_report, record_videos
 from truck_env.evaluation.policy import SB3_ALGOS, resolve_policies
@@ -32,7 +33,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     g.add_argument(
         "--policy", action="append", default=[], metavar="NAME",
         help="fuzzy (the cascade), fuzzy-tuned (the tuned preset), flc-t (FLC_T alone, hitch "
-        "mode), planner (the reference planner, steer mode or --mode setpoint; one dynamics), "
+        "mode), planner (the reference planner, steer mode; planner-setpoint in setpoint mode; "
+        "one dynamics), "
         "module:function (a "
         "callable on observations (n, 4) -> actions (n, 1)) or a model .zip; repeatable",
     )  # fmt: skip
@@ -97,6 +99,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
     t.add_argument("--tol-x", type=float, help="docking tolerance on |x| (overrides preset)")
     t.add_argument("--tol-alpha", type=float, help="docking tolerance on |alpha|, degrees")
     t.add_argument("--max-steps", type=int, default=1000, help="step limit (1000)")
+    t.add_argument(
+        "--labels",
+        metavar="FILE",
+        help="feasibility labels (truck-env certify) of this suite: adds success on the "
+        "certified-dockable cases and the gap to the ceiling (default: the shipped labels that "
+        "match the suite, dynamics, mode, tolerance and step limit)",
+    )
     o = e.add_argument_group("output")
     o.add_argument("--json", metavar="PATH", help="write the JSON report (truck-env/eval/1)")
     o.add_argument("--markdown", metavar="PATH", help="write a Markdown summary")
@@ -198,6 +207,7 @@ def run(args: argparse.Namespace) -> int:
     _check_args(args)
     # Before any episode runs: a bad baseline file costs nothing.
     baseline = gates.load_baseline(args.baseline) if args.baseline else None
+    labels = [(args.labels, lab.load(args.labels))] if args.labels else None
     if args.suite_file:
         suite = load_suite_file(args.suite_file)
     else:
@@ -209,7 +219,7 @@ def run(args: argparse.Namespace) -> int:
     for d in args.dynamics or ["paper"]:
         dyn += ["paper", "kinematic"] if d == "both" else [d]
     dyn = list(dict.fromkeys(dyn))
-    if "planner" in names + list(args.compare) and len(dyn) > 1:
+    if {"planner", "planner-setpoint"} & set(names + list(args.compare)) and len(dyn) > 1:
         raise ValueError("--policy planner plans on one dynamics: give one --dynamics")
     task = {
         "dynamics": dyn[0],
@@ -231,6 +241,16 @@ def run(args: argparse.Namespace) -> int:
         activation=args.activation,
         task=task,
     )
+    if labels is not None:
+        cfg = make_config(
+            dynamics=dyn[0],
+            tolerance=args.tolerance,
+            tol_x=args.tol_x,
+            tol_alpha=args.tol_alpha,
+            max_episode_steps=args.max_steps,
+        )
+        want = {"tol_x": cfg.tol_x, "tol_alpha": cfg.tol_alpha, "max_steps": args.max_steps}
+        lab.check_matches(labels[0][1], suite, {**want, "dynamics": dyn}, args.labels)
     run = evaluate
     if args.ray:
         from truck_env.evaluation.distributed import evaluate_distributed
@@ -248,6 +268,11 @@ def run(args: argparse.Namespace) -> int:
         progress=False if args.no_progress else None,
         backend=args.backend,
     )
+    if labels is None:
+        labels = lab.shipped(suite)
+    ceiling = lab.report_ceiling(report, suite, labels)
+    if ceiling is not None:
+        report["ceiling"] = ceiling
     public = public_report(report)
     result = None
     if baseline is not None:
@@ -260,6 +285,9 @@ def run(args: argparse.Namespace) -> int:
             path=args.baseline,
         )
     print(format_table(report))
+    if ceiling is not None:
+        print()
+        print(lab.format_ceiling(ceiling))
     if result is not None:
         print()
         print(gates.format_gate(result))

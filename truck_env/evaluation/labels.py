@@ -115,9 +115,7 @@ def _suite_block(suite: Suite) -> dict[str, Any]:
     }
 
 
-def certify(
-    suite: Suite, task: Task, *, seed: int = 0, budget: int = 20000
-) -> dict[str, Any]:
+def certify(suite: Suite, task: Task, *, seed: int = 0, budget: int = 20000) -> dict[str, Any]:
     """The label file (a dict) of ``suite`` under ``task``, searched with the planner."""
     if task.mode not in ("steer", "setpoint"):
         raise ValueError(f"certify runs in mode steer or setpoint, not {task.mode!r}")
@@ -246,58 +244,138 @@ def verify(data: dict[str, Any]) -> list[str]:
     return failures
 
 
-def find_shipped(suite: Suite, task: dict[str, Any]) -> Path | None:
-    """The shipped label file for this suite (same version and cases) and task, if any."""
-    if not SHIPPED.is_dir():
-        return None
-    for p in sorted(SHIPPED.glob("*.json")):
-        try:
-            head = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
-            continue
-        if matches(head, suite, task):
-            return p
-    return None
-
-
-def matches(data: dict[str, Any], suite: Suite, task: dict[str, Any]) -> bool:
-    s, t = data.get("suite", {}), data.get("task", {})
+def _task_key(data: dict[str, Any]) -> tuple:
+    t = data.get("task", {})
     return (
-        data.get("schema") == SCHEMA
-        and s.get("version") == suite.version
-        and s.get("digest") == digest(suite.cases)
-        and all(t.get(k) == v for k, v in task.items())
+        t.get("dynamics"),
+        t.get("mode"),
+        t.get("tol_x"),
+        t.get("tol_alpha"),
+        t.get("max_steps"),
     )
 
 
-def ceiling(report: dict[str, Any], data: dict[str, Any]) -> dict[str, Any]:
-    """Per policy of ``report`` (same dynamics and mode as the labels): success on the
-    certified-dockable cases and the gap to the ceiling."""
-    dockable = {c["case"] for c in data["cases"] if c["label"] == "dockable"}
-    n = data["suite"]["n"]
-    t = data["task"]
-    rows = []
-    for r in report["policies"]:
-        if r["dynamics"] != t["dynamics"]:
+def shipped(suite: Suite) -> list[tuple[Path, dict[str, Any]]]:
+    """The shipped label files (path, data) for this suite's version and cases."""
+    if not SHIPPED.is_dir():
+        return []
+    dig, out = digest(suite.cases), []
+    for p in sorted(SHIPPED.glob("*.json")):
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
             continue
+        s = data.get("suite", {}) if isinstance(data, dict) else {}
+        if (
+            data.get("schema") == SCHEMA
+            and s.get("version") == suite.version
+            and s.get("digest") == dig
+        ):
+            out.append((p, data))
+    return out
+
+
+def check_matches(data: dict[str, Any], suite: Suite, config: dict[str, Any], where: str) -> None:
+    """Refuses (``LabelMismatch``) labels of other cases, tolerances or step limit than an
+    eval report's."""
+    if data["suite"]["version"] != suite.version or data["suite"]["digest"] != digest(suite.cases):
+        raise LabelMismatch(
+            f"{where}: labels for {data['suite']['version']} {data['suite'].get('params', {})}, "
+            f"not this run's suite {suite.version} {suite.params}"
+        )
+    t = data["task"]
+    for k, mine in (("tol_x", config["tol_x"]), ("tol_alpha", config["tol_alpha"])):
+        if t[k] != mine:
+            raise LabelMismatch(f"{where}: labels for {k} {t[k]:g}, this run has {mine:g}")
+    if t["max_steps"] != config["max_steps"]:
+        raise LabelMismatch(
+            f"{where}: labels for max_steps {t['max_steps']}, this run has {config['max_steps']}"
+        )
+    if t["dynamics"] not in config["dynamics"]:
+        raise LabelMismatch(
+            f"{where}: labels for dynamics {t['dynamics']}, this run has "
+            f"{', '.join(config['dynamics'])}"
+        )
+
+
+def report_ceiling(
+    report: dict[str, Any], suite: Suite, labels: list[tuple[str, dict[str, Any]]]
+) -> dict[str, Any] | None:
+    """The ceiling block of an eval report: for each (policy, dynamics) row the labels of its
+    dynamics, tolerances and step limit in its own action mode (else in steer mode, the
+    largest action space: setpoint and residual steer through it), success on the
+    certified-dockable cases and the gap to the ceiling (ceiling minus success rate).
+    ``None`` if no labels fit."""
+    cfg = report["config"]
+    usable = [
+        (str(w), d)
+        for w, d in labels
+        if d["task"]["tol_x"] == cfg["tol_x"]
+        and d["task"]["tol_alpha"] == cfg["tol_alpha"]
+        and d["task"]["max_steps"] == cfg["max_steps"]
+        and d["suite"]["digest"] == digest(suite.cases)
+    ]
+    rows, used = [], {}
+    for r in report["policies"]:
+        pick = None
+        for mode in (r["mode"], "steer"):
+            if mode == "steer" or r["mode"] in ("steer", "setpoint", "residual"):
+                pick = next(
+                    ((w, d) for w, d in usable
+                     if d["task"]["dynamics"] == r["dynamics"] and d["task"]["mode"] == mode),
+                    None,
+                )  # fmt: skip
+            if pick is not None:
+                break
+        if pick is None:
+            continue
+        w, d = pick
+        dockable = {c["case"] for c in d["cases"] if c["label"] == "dockable"}
         docked = {e["case"] for e in r["episodes"] if e["outcome"] == "docked"}
+        ceiling = len(dockable) / d["suite"]["n"]
+        used[w] = {
+            "file": Path(w).name,
+            "suite": d["suite"]["version"],
+            "params": d["suite"].get("params", {}),
+            "task": d["task"],
+            "counts": d["counts"],
+            "ceiling": ceiling,
+        }
         hit = len(docked & dockable)
         rows.append({
             "name": r["name"],
             "dynamics": r["dynamics"],
             "mode": r["mode"],
-            "labels_mode": t["mode"],
+            "labels": Path(w).name,
+            "labels_mode": d["task"]["mode"],
             "dockable": len(dockable),
             "docked_of_dockable": hit,
             "success_on_dockable": hit / len(dockable) if dockable else None,
-            "gap_to_ceiling": len(dockable) / n - r["metrics"]["success_rate"],
+            "ceiling": ceiling,
+            "gap_to_ceiling": ceiling - r["metrics"]["success_rate"],
         })  # fmt: skip
-    return {
-        "labels": {
-            "suite": data["suite"]["version"],
-            "task": t,
-            "counts": data["counts"],
-            "ceiling": len(dockable) / n,
-        },
-        "policies": rows,
-    }
+    if not rows:
+        return None
+    return {"labels": list(used.values()), "policies": rows}
+
+
+def format_ceiling(block: dict[str, Any]) -> str:
+    """The ceiling block as text lines below the eval table."""
+    lines = []
+    for lab in block["labels"]:
+        c, t = lab["counts"], lab["task"]
+        lines.append(
+            f"ceiling ({lab['file']}: {t['dynamics']}, {t['mode']}): {c['dockable']} of "
+            f"{c['dockable'] + c['unproven'] + c['infeasible']} certified dockable "
+            f"({lab['ceiling']:.3f}), {c['unproven']} unproven, {c['infeasible']} infeasible"
+        )
+    w = max(len(r["name"]) for r in block["policies"])
+    for r in block["policies"]:
+        sod = r["success_on_dockable"]
+        lines.append(
+            f"  {r['name']:<{w}} ({r['dynamics']}, {r['mode']}): "
+            f"{'-' if sod is None else format(sod, '.3f')} on the {r['dockable']} dockable "
+            f"({r['docked_of_dockable']} docked), gap to the {r['labels_mode']} ceiling "
+            f"{r['gap_to_ceiling']:+.3f}"
+        )
+    return "\n".join(lines)

@@ -6,8 +6,9 @@ Policies (``resolve_policies``):
   by the env's FLC_C (a user FLC_C, ``fll_c``, becomes the env's inner loop).
 - ``fuzzy-tuned``: the same with the ``tuned`` preset pair (``truck-env tune``).
 - ``flc-t``: FLC_T alone (``FLCTPolicy`` in ``hitch`` mode, the paper's "FLC_T alone" run).
-- ``planner``: the reference planner (``PlannerPolicy``), in ``steer`` mode (or ``mode`` if
-  that is ``setpoint``); it plans on the task ``task`` names (``dynamics``, ``tolerance``,
+- ``planner``: the reference planner (``PlannerPolicy``) in ``steer`` mode;
+  ``planner-setpoint`` the same in ``setpoint`` mode (the cascade's action space, through the
+  env's FLC_C). It plans on the task ``task`` names (``dynamics``, ``tolerance``,
   ``tol_x``, ``tol_alpha``, ``max_steps``), so it is built for one dynamics.
 - ``module:function``: any callable on batched observations ``(n, 4)`` returning actions
   ``(n, 1)`` (or ``(n,)``), in action mode ``mode``; an object with SB3's ``predict`` works.
@@ -64,14 +65,21 @@ def _fuzzy_policy(name: str, fll_t, fll_c) -> Policy:
 PLANNER_MODES = ("steer", "setpoint")
 
 
-def planner_policy(mode: str | None = None, task: dict[str, Any] | None = None) -> Policy:
+def planner_policy(mode: str = "steer", task: dict[str, Any] | None = None) -> Policy:
     """The ``planner`` row: ``PlannerPolicy`` for ``task`` (keys ``dynamics``, ``tolerance``,
     ``tol_x``, ``tol_alpha``, ``max_steps``, ``seed``, ``budget``; all optional)."""
-    mode = mode or "steer"
     if mode not in PLANNER_MODES:
         raise ValueError(f"the planner runs in mode steer or setpoint, not {mode!r}")
     t = dict(task or {})
-    unknown = set(t) - {"dynamics", "tolerance", "tol_x", "tol_alpha", "max_steps", "seed", "budget"}
+    unknown = set(t) - {
+        "dynamics",
+        "tolerance",
+        "tol_x",
+        "tol_alpha",
+        "max_steps",
+        "seed",
+        "budget",
+    }
     if unknown:
         raise ValueError(f"unknown planner settings: {', '.join(sorted(unknown))}")
     p = PlannerPolicy(
@@ -89,7 +97,8 @@ def planner_policy(mode: str | None = None, task: dict[str, Any] | None = None) 
         "seed": t.get("seed", 0),
         "budget": t.get("budget", 20000),
     }
-    return Policy("planner", mode, p, "planner", source)
+    name = "planner" if mode == "steer" else f"planner-{mode}"
+    return Policy(name, mode, p, "planner", source)
 
 
 def sb3_policy(model: Any, mode: str, name: str, source: dict | None = None) -> Policy:
@@ -215,15 +224,15 @@ def resolve_policies(
                 tag = ",".join(Path(s).stem for s in (t, c) if s)
                 p.name = f"{name}[{tag}]"
             return p
-        if name == "planner":
-            return planner_policy(mode, task)
+        if name in ("planner", "planner-setpoint"):
+            return planner_policy("steer" if name == "planner" else "setpoint", task)
         if ":" in name:
             return _load_callable(name, mode or "setpoint")
         if name.endswith(".zip"):
             return model(name)
         raise ValueError(
-            f"unknown policy {name!r}: allowed fuzzy, fuzzy-tuned, flc-t, planner, module:function or a "
-            "model .zip"
+            f"unknown policy {name!r}: allowed fuzzy, fuzzy-tuned, flc-t, planner, "
+            "planner-setpoint, module:function or a model .zip"
         )
 
     for name in compare_with:
