@@ -22,7 +22,7 @@
             "actions": base64 of little-endian int16 k, the actions being k / action_scale}, ...]}
 ```
 
-The file holds no timings, so the same command writes the same bytes. ``verify`` replays every
+Setpoint-mode labels are for the shipped FLC_C as the inner loop. The file holds no timings, so the same command writes the same bytes. ``verify`` replays every
 stored sequence in a fresh env (dockable ones must dock at their last action, unproven ones
 must end as stored) after checking the file is for this truck-env's version of the suite
 (``LabelMismatch`` otherwise). ``ceiling`` scores an eval report against the labels.
@@ -244,15 +244,11 @@ def verify(data: dict[str, Any]) -> list[str]:
     return failures
 
 
-def _task_key(data: dict[str, Any]) -> tuple:
-    t = data.get("task", {})
-    return (
-        t.get("dynamics"),
-        t.get("mode"),
-        t.get("tol_x"),
-        t.get("tol_alpha"),
-        t.get("max_steps"),
-    )
+def _head(text: str) -> dict[str, Any]:
+    """A label file's fields before its cases (the whole file if it is not in ``dumps``'s
+    layout)."""
+    cut = text.find(',\n "cases": [')
+    return json.loads(text[:cut] + "\n}" if cut >= 0 else text)
 
 
 def shipped(suite: Suite) -> list[tuple[Path, dict[str, Any]]]:
@@ -262,16 +258,17 @@ def shipped(suite: Suite) -> list[tuple[Path, dict[str, Any]]]:
     dig, out = digest(suite.cases), []
     for p in sorted(SHIPPED.glob("*.json")):
         try:
-            data = json.loads(p.read_text(encoding="utf-8"))
+            text = p.read_text(encoding="utf-8")
+            head = _head(text)
         except (OSError, json.JSONDecodeError):
             continue
-        s = data.get("suite", {}) if isinstance(data, dict) else {}
+        s = head.get("suite", {}) if isinstance(head, dict) else {}
         if (
-            data.get("schema") == SCHEMA
+            head.get("schema") == SCHEMA
             and s.get("version") == suite.version
             and s.get("digest") == dig
         ):
-            out.append((p, data))
+            out.append((p, json.loads(text)))
     return out
 
 
