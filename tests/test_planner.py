@@ -177,3 +177,22 @@ def test_shipped_labels_are_found_for_their_suite():
     tasks = {(d["task"]["dynamics"], d["task"]["mode"], d["task"]["tolerance"]) for _, d in found}
     assert ("paper", "steer", "standard") in tasks
     assert lab.shipped(make_suite("hard", 1999, 0)) == []
+
+
+def test_infeasibility_proofs_are_found_rechecked_and_refused_when_wrong(tmp_path, capsys):
+    p = PlannerPolicy("steer")._core
+    wall = (97.41, 78.02, -78.52, 8.34)  # 2.59 from the wall, heading out at 78.5 degrees
+    proof = p.prove_infeasible(wall)
+    assert proof is not None and "N" in proof
+    assert p.check_infeasible(wall, proof)
+    assert not p.check_infeasible((90.0, 78.02, -78.52, 8.34), proof)
+    assert p.prove_infeasible((0.0, 100.0, 0.0, 0.0), 8, 2000) is None
+    # A label file claiming infeasible with a proof that does not hold fails --verify.
+    out, _ = _certify(tmp_path, capsys)
+    data = json.loads(out.read_text())
+    c = data["cases"][0]
+    c["label"], c["proof"] = "infeasible", "C"
+    out.write_text(json.dumps(data))
+    assert cli.main(["certify", "--verify", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["truck-env: case 0: the infeasibility proof does not hold"]

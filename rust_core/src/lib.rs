@@ -8,6 +8,7 @@ pub mod detmath;
 pub mod dynamics;
 pub mod error;
 pub mod fuzzy;
+pub mod infeasible;
 pub mod planner;
 pub mod task;
 

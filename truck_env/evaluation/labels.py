@@ -6,8 +6,12 @@
 - ``dockable``: with its proof, the action sequence from the exact start; replayed through a
   fresh ``TruckTrailerEnv`` it docks at its last action, bit for bit;
 - ``unproven``: no docking sequence found within the budget; the best attempt is stored;
-- ``infeasible``: only with a stored proof of infeasibility (none is produced yet, so no case
-  is labelled infeasible).
+- ``infeasible``: only with a stored proof (``proof``): an interval branch-and-bound tree over
+  steering intervals on equations (2) to (7) (``truck_core::infeasible``, its format there)
+  showing that every steering sequence within +-30 degrees leaves the workspace or jackknifes
+  before the dock line; ``verify`` rechecks it with the same interval arithmetic. Steering
+  within +-30 degrees covers setpoint mode too, but a case dockable only with more than
+  setpoint mode's 30-degree beta' cap is not proved infeasible there (it stays unproven).
 
 ## Label file (``schema: "truck-env/labels/1"``)
 
@@ -15,17 +19,21 @@
 {"schema": "truck-env/labels/1",
  "suite": {"name", "version", "params", "n", "digest"},   # digest: sha256 of the cases' float64
  "task": {"dynamics", "mode", "tolerance", "tol_x", "tol_alpha", "max_steps"},
- "search": {"method": "truck_core::planner", "seed", "budget"},
+ "search": {"method": "truck_core::planner", "seed", "budget",
+            "infeasibility": {"method": "truck_core::infeasible", "depth", "nodes"}},
  "truck_env_version", "action_scale": 16384,
  "counts": {"dockable", "unproven", "infeasible"},
  "cases": [{"case", "start": [x, y, alpha, beta], "label", "outcome", "steps",
-            "actions": base64 of little-endian int16 k, the actions being k / action_scale}, ...]}
+            "actions": base64 of little-endian int16 k, the actions being k / action_scale,
+            "proof": the infeasibility tree (infeasible cases only)}, ...]}
 ```
 
-Setpoint-mode labels are for the shipped FLC_C as the inner loop. The file holds no timings, so the same command writes the same bytes. ``verify`` replays every
-stored sequence in a fresh env (dockable ones must dock at their last action, unproven ones
-must end as stored) after checking the file is for this truck-env's version of the suite
-(``LabelMismatch`` otherwise). ``ceiling`` scores an eval report against the labels.
+Setpoint-mode labels are for the shipped FLC_C as the inner loop. The file holds no timings,
+so the same command writes the same bytes. ``verify`` replays every stored sequence in a fresh
+env (dockable ones must dock at their last action, unproven ones must end as stored) and
+rechecks every infeasibility proof, after checking the file is for this truck-env's version of
+the suite (``LabelMismatch`` otherwise). ``report_ceiling`` scores an eval report against the
+labels.
 """
 
 from __future__ import annotations
@@ -47,6 +55,8 @@ from truck_env.evaluation.suites import VERSIONS, Suite, make_suite
 SCHEMA = "truck-env/labels/1"
 LABELS = ("dockable", "unproven", "infeasible")
 SCALE = int(_core.PLANNER_ACTION_SCALE)
+#: The infeasibility search's limits: steps ahead, nodes per case.
+PROOF_DEPTH, PROOF_NODES = 8, 200000
 #: Where the shipped label files live (package data).
 SHIPPED = Path(__file__).resolve().parent.parent / "labels"
 
@@ -126,21 +136,38 @@ def certify(suite: Suite, task: Task, *, seed: int = 0, budget: int = 20000) -> 
     plans = planner.plan_many(np.ascontiguousarray(suite.cases, dtype=np.float64))
     cases, counts = [], dict.fromkeys(LABELS, 0)
     for i, (actions, outcome, _value, _rollouts) in enumerate(plans):
-        label = "dockable" if outcome == "docked" else "unproven"
+        start = tuple(float(v) for v in suite.cases[i])
+        label, proof = ("dockable" if outcome == "docked" else "unproven"), None
+        if label == "unproven":
+            proof = planner.prove_infeasible(start, PROOF_DEPTH, PROOF_NODES)
+            if proof is not None:
+                label = "infeasible"
         counts[label] += 1
-        cases.append({
+        case = {
             "case": i,
-            "start": [float(v) for v in suite.cases[i]],
+            "start": list(start),
             "label": label,
             "outcome": outcome,
             "steps": len(actions),
             "actions": encode_actions(actions),
-        })  # fmt: skip
+        }
+        if proof is not None:
+            case["proof"] = proof
+        cases.append(case)
     return {
         "schema": SCHEMA,
         "suite": _suite_block(suite),
         "task": task.describe(),
-        "search": {"method": "truck_core::planner", "seed": seed, "budget": budget},
+        "search": {
+            "method": "truck_core::planner",
+            "seed": seed,
+            "budget": budget,
+            "infeasibility": {
+                "method": "truck_core::infeasible",
+                "depth": PROOF_DEPTH,
+                "nodes": PROOF_NODES,
+            },
+        },
         "truck_env_version": _core.__version__,
         "action_scale": SCALE,
         "counts": counts,
@@ -212,6 +239,16 @@ def replay(env: TruckTrailerEnv, start, actions: np.ndarray) -> tuple[str, int]:
 def verify(data: dict[str, Any]) -> list[str]:
     """Replays every stored sequence in a fresh env; one line per case that fails."""
     env = _env(data["task"])
+    t = data["task"]
+    checker = _core.Planner(
+        make_config(
+            dynamics=t["dynamics"],
+            tol_x=t["tol_x"],
+            tol_alpha=t["tol_alpha"],
+            max_episode_steps=t["max_steps"],
+        ),
+        t["mode"],
+    )
     suite = data["suite"]
     cases = make_suite(suite["name"], **suite["params"]).cases
     failures = []
@@ -228,7 +265,9 @@ def verify(data: dict[str, Any]) -> list[str]:
             failures.append(f"case {i}: malformed ({e})")
             continue
         if label == "infeasible":
-            failures.append(f"case {i}: infeasible without a checkable proof")
+            proof = c.get("proof")
+            if not isinstance(proof, str) or not checker.check_infeasible(tuple(cases[i]), proof):
+                failures.append(f"case {i}: the infeasibility proof does not hold")
             continue
         outcome, used = replay(env, cases[i], actions)
         if label == "dockable" and not (outcome == "docked" and used == len(actions)):

@@ -9,6 +9,7 @@ use super::config::PyTaskConfig;
 use super::convert::{py_shape, to_py};
 use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::State;
+use crate::infeasible::{self, Limits};
 use crate::planner::{Follower, Plan, Planner, Settings};
 use crate::task::OBS_DIM;
 
@@ -142,6 +143,39 @@ impl PyPlanner {
         let out = py.detach(|| f.act(&states));
         let out: Vec<f32> = out.into_iter().map(|v| v as f32).collect();
         PyArray1::from_vec(py, out).reshape([n, 1])
+    }
+
+    /// A proof (`crate::infeasible`) that no steering sequence within +-30 degrees docks from
+    /// the exact start, looking at most `depth` steps ahead and visiting at most `nodes`
+    /// nodes; `None` if none is found.
+    #[pyo3(signature = (state, depth = 8, nodes = 200000))]
+    fn prove_infeasible(
+        &self,
+        py: Python<'_>,
+        state: (f64, f64, f64, f64),
+        depth: u32,
+        nodes: u64,
+    ) -> PyResult<Option<String>> {
+        let s = self.start(state)?;
+        let cfg = *self.planner().config();
+        let lim = Limits {
+            depth,
+            nodes,
+            ..Limits::default()
+        };
+        Ok(py.detach(|| infeasible::prove(&cfg, &s, lim)))
+    }
+
+    /// Rechecks an infeasibility proof from the exact start.
+    fn check_infeasible(
+        &self,
+        py: Python<'_>,
+        state: (f64, f64, f64, f64),
+        proof: &str,
+    ) -> PyResult<bool> {
+        let s = self.start(state)?;
+        let cfg = *self.planner().config();
+        Ok(py.detach(|| infeasible::check(&cfg, &s, proof)))
     }
 
     /// Forgets the plans being followed.
