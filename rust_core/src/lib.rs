@@ -8,6 +8,8 @@ pub mod detmath;
 pub mod dynamics;
 pub mod error;
 pub mod fuzzy;
+pub mod infeasible;
+pub mod planner;
 pub mod task;
 
 #[cfg(feature = "python")]

@@ -1,0 +1,417 @@
+"""Feasibility labels of a suite: what is possible, as a versioned, verifiable file.
+
+``certify`` searches every case of a built-in suite with the reference planner
+(``truck_core::planner``, a stated seed and budget) and labels it:
+
+- ``dockable``: with its proof, the action sequence from the exact start; replayed through a
+  fresh ``TruckTrailerEnv`` it docks at its last action, bit for bit;
+- ``unproven``: no docking sequence found within the budget; the best attempt is stored;
+- ``infeasible``: only with a stored proof (``proof``): an interval branch-and-bound tree over
+  steering intervals on equations (2) to (7) (``truck_core::infeasible``, its format there)
+  showing that every steering sequence within +-30 degrees leaves the workspace or jackknifes
+  before the dock line; ``verify`` rechecks it with the same interval arithmetic. Steering
+  within +-30 degrees covers setpoint mode too, but a case dockable only with more than
+  setpoint mode's 30-degree beta' cap is not proved infeasible there (it stays unproven).
+
+## Label file (``schema: "truck-env/labels/1"``)
+
+```
+{"schema": "truck-env/labels/1",
+ "suite": {"name", "version", "params", "n", "digest"},   # digest: sha256 of the cases' float64
+ "task": {"dynamics", "mode", "tolerance", "tol_x", "tol_alpha", "max_steps"},
+ "search": {"method": "truck_core::planner", "seed", "budget",
+            "infeasibility": {"method": "truck_core::infeasible", "depth", "nodes"}},
+ "truck_env_version", "action_scale": 16384,
+ "counts": {"dockable", "unproven", "infeasible"},
+ "cases": [{"case", "start": [x, y, alpha, beta], "label", "outcome", "steps",
+            "actions": base64 of little-endian int16 k, the actions being k / action_scale,
+            "proof": the infeasibility tree (infeasible cases only)}, ...]}
+```
+
+Setpoint-mode labels are for the shipped FLC_C as the inner loop. The file holds no timings,
+so the same command writes the same bytes. ``verify`` replays every stored sequence in a fresh
+env (dockable ones must dock at their last action, unproven ones must end as stored) and
+rechecks every infeasibility proof, after checking the file is for this truck-env's version of
+the suite (``LabelMismatch`` otherwise). ``report_ceiling`` scores an eval report against the
+labels.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from truck_env import _core
+from truck_env.config import make_config
+from truck_env.env import TruckTrailerEnv
+from truck_env.evaluation.suites import VERSIONS, Suite, make_suite
+
+SCHEMA = "truck-env/labels/1"
+LABELS = ("dockable", "unproven", "infeasible")
+SCALE = int(_core.PLANNER_ACTION_SCALE)
+#: The infeasibility search's limits: steps ahead, nodes per case.
+PROOF_DEPTH, PROOF_NODES = 8, 200000
+#: Where the shipped label files live (package data).
+SHIPPED = Path(__file__).resolve().parent.parent / "labels"
+
+
+class LabelMismatch(ValueError):
+    """A label file for another suite version, other cases or another schema."""
+
+
+def digest(cases: np.ndarray) -> str:
+    """sha256 of the cases as contiguous float64 (n, 4)."""
+    a = np.ascontiguousarray(np.asarray(cases, dtype="<f8").reshape(-1, 4))
+    return hashlib.sha256(a.tobytes()).hexdigest()
+
+
+def encode_actions(actions: np.ndarray) -> str:
+    k = np.rint(np.asarray(actions, dtype=np.float64) * SCALE)
+    if np.any(k / SCALE != actions) or np.any(np.abs(k) > SCALE):
+        raise ValueError("actions must be multiples of 1/16384 in [-1, 1]")
+    return base64.b64encode(k.astype("<i2").tobytes()).decode("ascii")
+
+
+def decode_actions(text: str) -> np.ndarray:
+    raw = base64.b64decode(text.encode("ascii"), validate=True)
+    if len(raw) % 2:
+        raise ValueError("actions: an odd number of bytes")
+    return np.frombuffer(raw, dtype="<i2").astype(np.float64) / SCALE
+
+
+@dataclass(frozen=True)
+class Task:
+    dynamics: str = "paper"
+    mode: str = "steer"
+    tolerance: str = "standard"
+    tol_x: float | None = None
+    tol_alpha: float | None = None
+    max_steps: int = 1000
+
+    def config(self):
+        return make_config(
+            dynamics=self.dynamics,
+            tolerance=self.tolerance,
+            tol_x=self.tol_x,
+            tol_alpha=self.tol_alpha,
+            max_episode_steps=self.max_steps,
+        )
+
+    def describe(self) -> dict[str, Any]:
+        cfg = self.config()
+        return {
+            "dynamics": self.dynamics,
+            "mode": self.mode,
+            "tolerance": self.tolerance,
+            "tol_x": cfg.tol_x,
+            "tol_alpha": cfg.tol_alpha,
+            "max_steps": self.max_steps,
+        }
+
+
+def _suite_block(suite: Suite) -> dict[str, Any]:
+    return {
+        "name": suite.name,
+        "version": suite.version,
+        "params": dict(suite.params),
+        "n": len(suite),
+        "digest": digest(suite.cases),
+    }
+
+
+def certify(suite: Suite, task: Task, *, seed: int = 0, budget: int = 20000) -> dict[str, Any]:
+    """The label file (a dict) of ``suite`` under ``task``, searched with the planner."""
+    if task.mode not in ("steer", "setpoint"):
+        raise ValueError(f"certify runs in mode steer or setpoint, not {task.mode!r}")
+    for name, v in (("seed", seed), ("budget", budget)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"invalid {name} = {v!r}: allowed an integer >= 0")
+    planner = _core.Planner(task.config(), task.mode, None, seed, budget)
+    plans = planner.plan_many(np.ascontiguousarray(suite.cases, dtype=np.float64))
+    cases, counts = [], dict.fromkeys(LABELS, 0)
+    for i, (actions, outcome, _value, _rollouts) in enumerate(plans):
+        start = tuple(float(v) for v in suite.cases[i])
+        label, proof = ("dockable" if outcome == "docked" else "unproven"), None
+        if label == "unproven":
+            proof = planner.prove_infeasible(start, PROOF_DEPTH, PROOF_NODES)
+            if proof is not None:
+                label = "infeasible"
+        counts[label] += 1
+        case = {
+            "case": i,
+            "start": list(start),
+            "label": label,
+            "outcome": outcome,
+            "steps": len(actions),
+            "actions": encode_actions(actions),
+        }
+        if proof is not None:
+            case["proof"] = proof
+        cases.append(case)
+    return {
+        "schema": SCHEMA,
+        "suite": _suite_block(suite),
+        "task": task.describe(),
+        "search": {
+            "method": "truck_core::planner",
+            "seed": seed,
+            "budget": budget,
+            "infeasibility": {
+                "method": "truck_core::infeasible",
+                "depth": PROOF_DEPTH,
+                "nodes": PROOF_NODES,
+            },
+        },
+        "truck_env_version": _core.__version__,
+        "action_scale": SCALE,
+        "counts": counts,
+        "cases": cases,
+    }
+
+
+def dumps(labels: dict[str, Any]) -> str:
+    """The label file's text: one case per line, the same bytes for the same labels."""
+    head = {k: v for k, v in labels.items() if k != "cases"}
+    lines = [json.dumps(c, separators=(",", ":")) for c in labels["cases"]]
+    text = json.dumps(head, indent=1)[:-2] + ',\n "cases": [\n'
+    return text + ",\n".join(lines) + "\n ]\n}\n"
+
+
+def load(path: str | Path) -> dict[str, Any]:
+    """A label file, its schema and suite checked (``LabelMismatch`` naming the problem)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"label file not found: {p}")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{p}: not a JSON label file: {e}") from None
+    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
+        got = data.get("schema") if isinstance(data, dict) else type(data).__name__
+        raise LabelMismatch(f"{p}: schema {got!r}, expected {SCHEMA!r}")
+    try:
+        s = data["suite"]
+        name, version, n, dig = s["name"], s["version"], s["n"], s["digest"]
+        params = s.get("params", {})
+        data["task"]["mode"], data["cases"]  # noqa: B018 - presence checks
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"{p}: malformed label file (missing {e})") from None
+    if name not in VERSIONS:
+        raise LabelMismatch(f"{p}: labels for suite {name!r}, which truck-env does not have")
+    if version != VERSIONS[name]:
+        raise LabelMismatch(
+            f"{p}: labels for suite version {version}, this truck-env has {VERSIONS[name]}"
+        )
+    suite = make_suite(name, **params) if params else make_suite(name)
+    if len(suite) != n or digest(suite.cases) != dig or len(data["cases"]) != n:
+        raise LabelMismatch(f"{p}: labels for other cases than suite {version} {params}")
+    return data
+
+
+def _env(task: dict[str, Any]) -> TruckTrailerEnv:
+    return TruckTrailerEnv(
+        action_mode=task["mode"],
+        dynamics=task["dynamics"],
+        tol_x=task["tol_x"],
+        tol_alpha=task["tol_alpha"],
+        max_episode_steps=task["max_steps"],
+    )
+
+
+def replay(env: TruckTrailerEnv, start, actions: np.ndarray) -> tuple[str, int]:
+    """Replays ``actions`` from ``start``; ``(outcome, actions used)``, stopping at the end
+    of the episode (``running`` if the actions run out first)."""
+    env.reset(options={"state": tuple(float(v) for v in start)})
+    outcome = "running"
+    for k, a in enumerate(actions):
+        _, _, term, trunc, info = env.step(np.array([a], dtype=np.float64))
+        if term or trunc:
+            return info["outcome"], k + 1
+    return outcome, len(actions)
+
+
+def verify(data: dict[str, Any]) -> list[str]:
+    """Replays every stored sequence in a fresh env; one line per case that fails."""
+    env = _env(data["task"])
+    t = data["task"]
+    checker = _core.Planner(
+        make_config(
+            dynamics=t["dynamics"],
+            tol_x=t["tol_x"],
+            tol_alpha=t["tol_alpha"],
+            max_episode_steps=t["max_steps"],
+        ),
+        t["mode"],
+    )
+    suite = data["suite"]
+    cases = make_suite(suite["name"], **suite["params"]).cases
+    failures = []
+    for c in data["cases"]:
+        i = c.get("case")
+        try:
+            label = c["label"]
+            actions = decode_actions(c["actions"])
+            if label not in LABELS:
+                raise ValueError(f"unknown label {label!r}")
+            if not np.array_equal(np.asarray(c["start"], dtype=np.float64), cases[i]):
+                raise ValueError("start differs from the suite's case")
+        except (KeyError, TypeError, ValueError, IndexError) as e:
+            failures.append(f"case {i}: malformed ({e})")
+            continue
+        if label == "infeasible":
+            proof = c.get("proof")
+            if not isinstance(proof, str) or not checker.check_infeasible(tuple(cases[i]), proof):
+                failures.append(f"case {i}: the infeasibility proof does not hold")
+            continue
+        outcome, used = replay(env, cases[i], actions)
+        if label == "dockable" and not (outcome == "docked" and used == len(actions)):
+            failures.append(
+                f"case {i}: dockable proof ended {outcome} after {used} of {len(actions)} actions"
+            )
+        elif label == "unproven" and (outcome, used) != (c.get("outcome"), len(actions)):
+            failures.append(
+                f"case {i}: stored attempt ended {outcome} after {used} of {len(actions)} "
+                f"actions, not {c.get('outcome')}"
+            )
+    env.close()
+    return failures
+
+
+def _head(text: str) -> dict[str, Any]:
+    """A label file's fields before its cases (the whole file if it is not in ``dumps``'s
+    layout)."""
+    cut = text.find(',\n "cases": [')
+    return json.loads(text[:cut] + "\n}" if cut >= 0 else text)
+
+
+def shipped(suite: Suite) -> list[tuple[Path, dict[str, Any]]]:
+    """The shipped label files (path, data) for this suite's version and cases."""
+    if not SHIPPED.is_dir():
+        return []
+    dig, out = digest(suite.cases), []
+    for p in sorted(SHIPPED.glob("*.json")):
+        try:
+            text = p.read_text(encoding="utf-8")
+            head = _head(text)
+        except (OSError, json.JSONDecodeError):
+            continue
+        s = head.get("suite", {}) if isinstance(head, dict) else {}
+        if (
+            head.get("schema") == SCHEMA
+            and s.get("version") == suite.version
+            and s.get("digest") == dig
+        ):
+            out.append((p, json.loads(text)))
+    return out
+
+
+def check_matches(data: dict[str, Any], suite: Suite, config: dict[str, Any], where: str) -> None:
+    """Refuses (``LabelMismatch``) labels of other cases, tolerances or step limit than an
+    eval report's."""
+    if data["suite"]["version"] != suite.version or data["suite"]["digest"] != digest(suite.cases):
+        raise LabelMismatch(
+            f"{where}: labels for {data['suite']['version']} {data['suite'].get('params', {})}, "
+            f"not this run's suite {suite.version} {suite.params}"
+        )
+    t = data["task"]
+    for k, mine in (("tol_x", config["tol_x"]), ("tol_alpha", config["tol_alpha"])):
+        if t[k] != mine:
+            raise LabelMismatch(f"{where}: labels for {k} {t[k]:g}, this run has {mine:g}")
+    if t["max_steps"] != config["max_steps"]:
+        raise LabelMismatch(
+            f"{where}: labels for max_steps {t['max_steps']}, this run has {config['max_steps']}"
+        )
+    if t["dynamics"] not in config["dynamics"]:
+        raise LabelMismatch(
+            f"{where}: labels for dynamics {t['dynamics']}, this run has "
+            f"{', '.join(config['dynamics'])}"
+        )
+
+
+def report_ceiling(
+    report: dict[str, Any], suite: Suite, labels: list[tuple[str, dict[str, Any]]]
+) -> dict[str, Any] | None:
+    """The ceiling block of an eval report: for each (policy, dynamics) row the labels of its
+    dynamics, tolerances and step limit in its own action mode (else in steer mode, the
+    largest action space: setpoint and residual steer through it), success on the
+    certified-dockable cases and the gap to the ceiling (ceiling minus success rate).
+    ``None`` if no labels fit."""
+    cfg = report["config"]
+    usable = [
+        (str(w), d)
+        for w, d in labels
+        if d["task"]["tol_x"] == cfg["tol_x"]
+        and d["task"]["tol_alpha"] == cfg["tol_alpha"]
+        and d["task"]["max_steps"] == cfg["max_steps"]
+        and d["suite"]["digest"] == digest(suite.cases)
+    ]
+    rows, used = [], {}
+    for r in report["policies"]:
+        pick = None
+        for mode in (r["mode"], "steer"):
+            if mode == "steer" or r["mode"] in ("steer", "setpoint", "residual"):
+                pick = next(
+                    ((w, d) for w, d in usable
+                     if d["task"]["dynamics"] == r["dynamics"] and d["task"]["mode"] == mode),
+                    None,
+                )  # fmt: skip
+            if pick is not None:
+                break
+        if pick is None:
+            continue
+        w, d = pick
+        dockable = {c["case"] for c in d["cases"] if c["label"] == "dockable"}
+        docked = {e["case"] for e in r["episodes"] if e["outcome"] == "docked"}
+        ceiling = len(dockable) / d["suite"]["n"]
+        used[w] = {
+            "file": Path(w).name,
+            "suite": d["suite"]["version"],
+            "params": d["suite"].get("params", {}),
+            "task": d["task"],
+            "counts": d["counts"],
+            "ceiling": ceiling,
+        }
+        hit = len(docked & dockable)
+        rows.append({
+            "name": r["name"],
+            "dynamics": r["dynamics"],
+            "mode": r["mode"],
+            "labels": Path(w).name,
+            "labels_mode": d["task"]["mode"],
+            "dockable": len(dockable),
+            "docked_of_dockable": hit,
+            "success_on_dockable": hit / len(dockable) if dockable else None,
+            "ceiling": ceiling,
+            "gap_to_ceiling": ceiling - r["metrics"]["success_rate"],
+        })  # fmt: skip
+    if not rows:
+        return None
+    return {"labels": list(used.values()), "policies": rows}
+
+
+def format_ceiling(block: dict[str, Any]) -> str:
+    """The ceiling block as text lines below the eval table."""
+    lines = []
+    for lab in block["labels"]:
+        c, t = lab["counts"], lab["task"]
+        lines.append(
+            f"ceiling ({lab['file']}: {t['dynamics']}, {t['mode']}): {c['dockable']} of "
+            f"{c['dockable'] + c['unproven'] + c['infeasible']} certified dockable "
+            f"({lab['ceiling']:.3f}), {c['unproven']} unproven, {c['infeasible']} infeasible"
+        )
+    w = max(len(r["name"]) for r in block["policies"])
+    for r in block["policies"]:
+        sod = r["success_on_dockable"]
+        lines.append(
+            f"  {r['name']:<{w}} ({r['dynamics']}, {r['mode']}): "
+            f"{'-' if sod is None else format(sod, '.3f')} on the {r['dockable']} dockable "
+            f"({r['docked_of_dockable']} docked), gap to the {r['labels_mode']} ceiling "
+            f"{r['gap_to_ceiling']:+.3f}"
+        )
+    return "\n".join(lines)
