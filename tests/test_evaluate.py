@@ -278,6 +278,99 @@ def test_vector_and_lockstep_backends_agree():
         assert a["policies"][0]["episodes"] == b["policies"][0]["episodes"]
 
 
+def _fused_suites():
+    return [
+        ("grid", make_suite("grid")),
+        ("random-500", make_suite("random", episodes=500)),
+        ("hard-500", make_suite("hard", episodes=500)),
+    ]
+
+
+@pytest.mark.parametrize("tolerance", ["standard", "strict"])
+@pytest.mark.parametrize("which", range(3), ids=["grid", "random-500", "hard-500"])
+def test_fused_episodes_equal_the_per_step_path(which, tolerance, tmp_path):
+    """Whole episodes in Rust (backend auto, the policies' Rust-side controllers) give the
+    per-step vector runner's report, case for case and bit for bit: records (path_length
+    included), trajectories and the JSON report, for the fuzzy cascade, the tuned pair, FLC_T
+    alone and user FLL files, under both dynamics."""
+    from truck_env.fuzzy import FuzzyController
+
+    name, suite = _fused_suites()[which]
+    ft, fc = tmp_path / "t.fll", tmp_path / "c.fll"
+    ft.write_text(FuzzyController.default("flc_t", "tuned").to_fll())
+    fc.write_text(FuzzyController.default("flc_c", "tuned").to_fll())
+    pols = resolve_policies(
+        ["fuzzy", "flc-t"], compare_with=["fuzzy", "fuzzy-tuned", "flc-t"], fll_t=str(ft),
+        fll_c=str(fc),
+    )  # fmt: skip
+    assert all(p.rust is not None for p in pols)
+    kw = dict(dynamics=("paper", "kinematic"), tolerance=tolerance, progress=False)
+    paths = name == "grid"
+    per_step = evaluate(pols, suite, backend="vector", record_paths=paths, **kw)
+    fused = evaluate(pols, suite, backend="auto", record_paths=paths, **kw)
+    if paths:
+        for a, b in zip(per_step["policies"], fused["policies"], strict=True):
+            pa, pb = a.pop("_paths"), b.pop("_paths")
+            assert len(pa) == len(pb) == len(suite.cases)
+            for u, v in zip(pa, pb, strict=True):
+                assert u.dtype == v.dtype and u.shape == v.shape
+                assert u.tobytes() == v.tobytes()
+    for a, b in zip(per_step["policies"], fused["policies"], strict=True):
+        for ra, rb in zip(a["episodes"], b["episodes"], strict=True):
+            assert ra == rb
+            assert math.copysign(1, ra["path_length"]) == math.copysign(1, rb["path_length"])
+            assert ra["path_length"].hex() == rb["path_length"].hex()
+    assert json.dumps(per_step) == json.dumps(fused)
+    outcomes = {r["outcome"] for p in fused["policies"] for r in p["episodes"]}
+    if tolerance == "strict":  # at standard the controllers dock (nearly) every case
+        assert len(outcomes) >= 2, outcomes
+
+
+def test_fused_backend_is_chosen_only_for_rust_side_policies(monkeypatch):
+    from truck_env.evaluation import runner
+
+    suite = make_suite("paper")
+    (p,) = resolve_policies(["fuzzy"])
+    calls = []
+    real = runner._run_vector
+    monkeypatch.setattr(runner, "_run_vector", lambda *a: calls.append(1) or real(*a))
+    fused, _ = run_episodes(p, suite.cases, progress=False)
+    assert calls == []
+    per_step, _ = run_episodes(p, suite.cases, backend="vector", progress=False)
+    assert calls == [1] and fused == per_step
+    assert run_episodes(p, suite.cases, backend="fused", progress=False)[0] == fused
+    plain = runner.Policy("zero", "steer", lambda obs: np.zeros((len(obs), 1)))
+    run_episodes(plain, suite.cases, progress=False)
+    assert calls == [1, 1]
+    with pytest.raises(ValueError, match="fused"):
+        run_episodes(plain, suite.cases, backend="fused", progress=False)
+    with pytest.raises(ValueError, match="unknown backend"):
+        run_episodes(p, suite.cases, backend="gpu", progress=False)
+
+
+def test_fused_bad_input_is_a_typed_error():
+    from truck_env import _core
+    from truck_env.config import make_config
+
+    (p,) = resolve_policies(["fuzzy"])
+    cfg, cases = make_config(), make_suite("paper").cases
+    with pytest.raises(ValueError, match="x = 500"):
+        run_episodes(p, np.array([[500.0, 100.0, 0.0, 0.0]]), progress=False)
+    with pytest.raises(ValueError, match="y"):
+        p.rust.run_episodes(cfg, np.zeros((2, 4)), "setpoint")
+    with pytest.raises(ValueError, match="action_mode"):
+        p.rust.run_episodes(cfg, cases, "sideways")
+    core = _core.FuzzyPolicy(_core.Engine.default("flc_t"), _core.Engine.default("flc_c"))
+    with pytest.raises(ValueError, match="output"):
+        core.run_episodes(cfg, cases, "setpoint", "gamma")
+    with pytest.raises(ValueError, match="shape"):
+        core.run_episodes(cfg, np.zeros((2, 3)), "setpoint", "beta")
+    with pytest.raises(ValueError, match="FLL|line"):
+        core.run_episodes(cfg, cases, "setpoint", "beta", flc_c_fll="not fll")
+    with pytest.raises(ValueError, match="num_envs"):
+        core.run_episodes(cfg, np.zeros((0, 4)), "setpoint", "beta")
+
+
 def test_fuzzy_with_user_flc_c_matches_default(tmp_path):
     from truck_env.fuzzy import FuzzyController
 

@@ -157,3 +157,19 @@ class FuzzyPolicy:
         self, flc_t: Engine, flc_c: Engine, x_limit: float = 100.0, jackknife: float = 90.0
     ) -> None: ...
     def act(self, obs: npt.NDArray[np.float32], output: str) -> npt.NDArray[np.float32]: ...
+    def run_episodes(
+        self,
+        config: TaskConfig,
+        cases: npt.NDArray[np.float64],
+        action_mode: str,
+        output: str,
+        flc_c_fll: str | None = None,
+        record_paths: bool = False,
+        parallel_threshold: int = 1024,
+    ) -> tuple[
+        npt.NDArray[np.uint8],
+        npt.NDArray[np.int64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        list[npt.NDArray[np.float64]] | None,
+    ]: ...

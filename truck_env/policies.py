@@ -44,6 +44,23 @@ class _FuzzyPolicy:
     def __call__(self, observation):
         return self.predict(observation)[0]
 
+    def run_episodes(
+        self,
+        config: _core.TaskConfig,
+        cases: np.ndarray,
+        action_mode: str,
+        flc_c_fll: str | None = None,
+        record_paths: bool = False,
+    ):
+        """Whole episodes of this policy in Rust, one from every case (``(n, 4)``, degrees):
+        ``(outcome codes, steps, final states (n, 4), path lengths, paths or None)``, exactly
+        what stepping a ``TruckTrailerVectorEnv`` with ``predict`` gives (see
+        ``truck_env.evaluation.runner``). ``flc_c_fll``: the env's inner FLC_C (FLL text)."""
+        cases = np.ascontiguousarray(np.asarray(cases, dtype=np.float64).reshape(-1, 4))
+        return self._core.run_episodes(
+            config, cases, action_mode, self._output, flc_c_fll, record_paths
+        )
+
     def __reduce__(self):
         return (type(self), (self.flc_t, self.flc_c))
 

@@ -287,6 +287,57 @@ impl SetpointTracker for Cascade {
     }
 }
 
+/// What a [`FuzzyObsPolicy`] outputs: the cascade's steering theta (for `Steer` mode) or
+/// FLC_T's beta' (for `Setpoint` and `Hitch` modes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum PolicyOutput {
+    Theta,
+    Beta,
+}
+
+impl PolicyOutput {
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "theta" => Ok(PolicyOutput::Theta),
+            "beta" => Ok(PolicyOutput::Beta),
+            other => Err(Error::UnknownName {
+                field: "output",
+                value: other.to_string(),
+                allowed: "'theta' or 'beta'",
+            }),
+        }
+    }
+}
+
+/// The fuzzy baseline as a policy on **normalised observations** (what `truck_env`'s
+/// `FuzzyPolicy` runs, and what fused evaluation runs in Rust): the observation is
+/// denormalised with `x_limit` and `jackknife` (degrees) as given, and the action comes back
+/// normalised and rounded to `f32`, exactly as the Python policy hands it to the env.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FuzzyObsPolicy {
+    pub flc_t: FlcT,
+    pub flc_c: FlcC,
+    pub x_limit: f64,
+    pub jackknife: f64,
+}
+
+impl FuzzyObsPolicy {
+    /// The normalised action (`output`) for one observation (finite observations give
+    /// finite actions).
+    #[inline]
+    pub fn act(&self, obs: &[f32; 4], output: PolicyOutput) -> f32 {
+        let r = obs.map(|v| v as f64);
+        let x = r[0] * self.x_limit;
+        let alpha = r[2] * 180.0;
+        let beta_ref = self.flc_t.beta_ref_deg(x, alpha);
+        let deg = match output {
+            PolicyOutput::Theta => self.flc_c.theta_deg(beta_ref - r[3] * self.jackknife),
+            PolicyOutput::Beta => beta_ref,
+        };
+        (deg / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32
+    }
+}
+
 /// The inner loop for `mode`: FLC_C (the default one, or the one read from `flc_c_fll` if
 /// given) in `Setpoint` mode; the default FLC_T with that FLC_C in `Residual` mode (FLC_T
 /// gives the reference the action corrects); none otherwise, and then `flc_c_fll` is not read.

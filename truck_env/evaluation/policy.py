@@ -6,6 +6,9 @@ Policies (``resolve_policies``):
   by the env's FLC_C (a user FLC_C, ``fll_c``, becomes the env's inner loop).
 - ``fuzzy-tuned``: the same with the ``tuned`` preset pair (``truck-env tune``).
 - ``flc-t``: FLC_T alone (``FLCTPolicy`` in ``hitch`` mode, the paper's "FLC_T alone" run).
+
+These three carry their controller as ``Policy.rust``, so the runner runs their whole
+episodes in Rust (``FLCTPolicy.run_episodes``); the others act from Python each step.
 - ``module:function``: any callable on batched observations ``(n, 4)`` returning actions
   ``(n, 1)`` (or ``(n,)``), in action mode ``mode``; an object with SB3's ``predict`` works.
 - a ``.zip`` path (``--model``): a Stable-Baselines3 model, ``predict(obs,
@@ -45,6 +48,10 @@ class Policy:
     source: dict[str, Any] = field(default_factory=dict)
     #: Extra env arguments the policy needs (e.g. ``flc_c``, the inner loop of setpoint mode).
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: A Rust-side controller that runs whole episodes itself (``run_episodes``, as
+    #: ``truck_env.policies.FLCTPolicy`` has): the runner then runs every step in Rust
+    #: (``backend="auto"``); ``None`` for policies that act from Python.
+    rust: Any = None
 
 
 def _fuzzy_policy(name: str, fll_t, fll_c) -> Policy:
@@ -53,9 +60,9 @@ def _fuzzy_policy(name: str, fll_t, fll_c) -> Policy:
         # The paper's whole system: FLC_T as the setpoint policy, FLC_C inside the env.
         p = FLCTPolicy(fll_t, fll_c)
         env = {} if fll_c is None else {"flc_c": p.flc_c}
-        return Policy(name, "setpoint", p, "fuzzy", source, env)
+        return Policy(name, "setpoint", p, "fuzzy", source, env, rust=p)
     p = FLCTPolicy(fll_t)
-    return Policy(name, "hitch", p, "fuzzy", source)
+    return Policy(name, "hitch", p, "fuzzy", source, rust=p)
 
 
 def sb3_policy(model: Any, mode: str, name: str, source: dict | None = None) -> Policy:

@@ -17,6 +17,14 @@ observations. Episodes that ended are ignored from then on (the vector env autor
 their later steps are discarded). ``backend="single"`` steps a list
 of ``TruckTrailerEnv`` in lock-step instead, dropping ended episodes from the batch.
 
+A policy that carries a Rust-side controller (``Policy.rust``: the fuzzy cascade, FLC_T
+alone, FLL controllers) runs **fused** under ``backend="auto"`` (or ``"fused"``): the same
+batch, stepped the same way, but the whole loop (the policy's actions, the steps, the path
+lengths and trajectories) runs in Rust with the GIL released (``FLCTPolicy.run_episodes``,
+``truck_core::batch::run_episodes``), and the records are the per-step path's, bit for bit
+(``tests/test_evaluate.py`` checks it). ``backend="vector"`` keeps the per-step loop for
+every policy; the report's ``config.backend`` is ``"vector"`` for both.
+
 ## Episode record (one per case)
 
 ``case`` (index), ``start`` ``[x, y, alpha, beta]``, ``outcome`` (docked, missed, jackknifed,
@@ -58,13 +66,18 @@ from typing import Any
 import numpy as np
 
 from truck_env._core import __version__
-from truck_env.config import make_config
+from truck_env.config import OUTCOMES, config_from, make_config, task_kwargs
 from truck_env.env import TruckTrailerEnv
 from truck_env.evaluation.policy import Policy
 from truck_env.evaluation.report import SCHEMA
 from truck_env.evaluation.stats import compare, summarize
 from truck_env.evaluation.suites import Suite
 from truck_env.vector import TruckTrailerVectorEnv
+
+#: ``run_episodes``'s backends: ``auto`` (fused for a policy with a Rust-side controller, else
+#: vector), ``fused`` (whole episodes in Rust), ``vector`` (one vector-env step per call),
+#: ``single`` (a list of single envs).
+BACKENDS = ("auto", "fused", "vector", "single")
 
 
 def _actions(policy: Policy, obs: np.ndarray) -> np.ndarray:
@@ -128,8 +141,14 @@ def run_episodes(
     """Runs ``policy`` once from every case; returns the episode records (in case order) and,
     with ``record_paths``, each episode's rear trajectory as an ``(steps + 1, 2)`` array."""
     cases = np.ascontiguousarray(np.asarray(cases, dtype=np.float64).reshape(-1, 4))
-    if backend not in ("auto", "vector", "single"):
-        raise ValueError(f"unknown backend {backend!r}: allowed auto, vector, single")
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}: allowed {', '.join(BACKENDS)}")
+    if backend == "fused" and policy.rust is None:
+        raise ValueError(
+            f"backend 'fused' needs a policy with a Rust-side controller; {policy.name!r} acts "
+            "from Python (use auto or vector)"
+        )
+    fused = backend in ("auto", "fused") and policy.rust is not None
     use_vector = backend in ("auto", "vector")
     kw = dict(
         action_mode=policy.mode,
@@ -142,6 +161,8 @@ def run_episodes(
     )
     bar = _progress(len(cases), f"{policy.name} ({dynamics})", progress)
     try:
+        if fused:
+            return _run_fused(policy, cases, kw, record_paths, bar)
         if use_vector:
             return _run_vector(policy, cases, kw, record_paths, bar)
         return _run_single(policy, cases, kw, record_paths, bar)
@@ -187,6 +208,22 @@ def _run_vector(policy, cases, kw, record_paths, bar):
     if traj is not None:
         t = np.stack(traj)  # (T + 1, n, 2)
         paths = [t[: steps[i] + 1, i].copy() for i in range(n)]
+    return records, paths
+
+
+def _run_fused(policy, cases, kw, record_paths, bar):
+    # The vector env's own defaults for what ``kw`` leaves out.
+    kwargs = task_kwargs(**{"params": None, "y_max": 300.0, "flc_c": None, **kw})
+    codes, steps, final, path, paths = policy.rust.run_episodes(
+        config_from(kwargs), cases, kwargs["action_mode"], kwargs["flc_c"], record_paths
+    )
+    if bar is not None:
+        bar.update(len(cases))
+    names = [OUTCOMES[c] for c in codes.tolist()]
+    steps_l, final_l, path_l = steps.tolist(), final.tolist(), path.tolist()
+    records = [
+        _record(i, cases[i], names[i], steps_l[i], final_l[i], path_l[i]) for i in range(len(cases))
+    ]
     return records, paths
 
 

@@ -23,8 +23,10 @@
 //! across rayon's threads; every env is independent, so results do not depend on the split.
 //!
 //! Modules: `kernel` steps the envs (a block of 64 at a time, the dynamics vectorised), `tuner`
-//! picks threaded or serial stepping for large batches; this one holds [`Batch`] itself.
+//! picks threaded or serial stepping for large batches, `episodes` runs whole episodes of a
+//! Rust-side policy over a batch ([`run_episodes`]); this one holds [`Batch`] itself.
 
+mod episodes;
 mod kernel;
 mod tuner;
 
@@ -37,6 +39,7 @@ use crate::control::{check_tracker, ActionMode, SetpointTracker};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
 use crate::task::{action_to_deg, observe, potential, sample_state, Outcome, TaskConfig, OBS_DIM};
+pub use episodes::{run_episodes, EpisodeRecord};
 pub use kernel::kernel_isa;
 use kernel::{Lanes, Shared};
 use tuner::Tuner;
@@ -386,6 +389,25 @@ impl Batch {
         let tuner = self.autotune.then_some(&mut self.tuner);
         tuner::run(&shared, lanes, self.parallel_threshold, tuner);
         Ok(())
+    }
+
+    /// Keeps only the envs `i` with `keep[i]`, in order (their states, steps, outcomes and
+    /// RNGs move with them, bit for bit); `keep` must have one entry per env and keep at
+    /// least one.
+    pub(crate) fn retain(&mut self, keep: &[bool]) {
+        debug_assert_eq!(keep.len(), self.len());
+        fn filter<T>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().unwrap_or(&false));
+        }
+        filter(&mut self.x, keep);
+        filter(&mut self.y, keep);
+        filter(&mut self.alpha, keep);
+        filter(&mut self.beta, keep);
+        filter(&mut self.phi, keep);
+        filter(&mut self.steps, keep);
+        filter(&mut self.outcome, keep);
+        filter(&mut self.rng, keep);
     }
 
     pub fn snapshot(&self) -> BatchSnapshot {

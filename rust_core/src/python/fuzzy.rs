@@ -1,11 +1,18 @@
-//! `Engine` and `FuzzyPolicy`: the fuzzy engine and the cascade policy from Python.
+//! `Engine` and `FuzzyPolicy`: the fuzzy engine and the cascade policy from Python, with the
+//! policy's whole episodes run in Rust (`FuzzyPolicy.run_episodes`, over `crate::batch`).
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::convert::to_py;
-use crate::control::{default_flc_c, default_flc_t, FlcC, FlcT, MAX_ANGLE_DEG};
+use pyo3::types::{PyList, PyTuple};
+
+use super::config::PyTaskConfig;
+use super::convert::{not_contiguous, to_py};
+use crate::batch::{run_episodes, PARALLEL_THRESHOLD};
+use crate::control::{
+    default_flc_c, default_flc_t, tracker_for, ActionMode, FlcC, FlcT, FuzzyObsPolicy, PolicyOutput,
+};
 use crate::fuzzy::Engine;
 
 /// A Mamdani engine read from FLL.
@@ -163,10 +170,15 @@ impl PyEngine {
 /// The fuzzy baseline acting on batches of normalised observations.
 #[pyclass(module = "truck_env._core", name = "FuzzyPolicy", frozen)]
 pub struct PyFuzzyPolicy {
-    flc_t: FlcT,
-    flc_c: FlcC,
-    x_limit: f64,
-    jackknife: f64,
+    policy: FuzzyObsPolicy,
+}
+
+fn output_of(output: &str) -> PyResult<PolicyOutput> {
+    PolicyOutput::from_name(output).map_err(|_| {
+        PyValueError::new_err(format!(
+            "unknown output {output:?}: allowed 'theta' or 'beta'"
+        ))
+    })
 }
 
 #[pymethods]
@@ -175,10 +187,12 @@ impl PyFuzzyPolicy {
     #[pyo3(signature = (flc_t, flc_c, x_limit = 100.0, jackknife = 90.0))]
     fn new(flc_t: &PyEngine, flc_c: &PyEngine, x_limit: f64, jackknife: f64) -> PyResult<Self> {
         Ok(PyFuzzyPolicy {
-            flc_t: FlcT::new(flc_t.engine.clone()).map_err(to_py)?,
-            flc_c: FlcC::new(flc_c.engine.clone()).map_err(to_py)?,
-            x_limit,
-            jackknife,
+            policy: FuzzyObsPolicy {
+                flc_t: FlcT::new(flc_t.engine.clone()).map_err(to_py)?,
+                flc_c: FlcC::new(flc_c.engine.clone()).map_err(to_py)?,
+                x_limit,
+                jackknife,
+            },
         })
     }
 
@@ -191,15 +205,7 @@ impl PyFuzzyPolicy {
         obs: PyReadonlyArray2<'py, f32>,
         output: &str,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let steer = match output {
-            "theta" => true,
-            "beta" => false,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "unknown output {other:?}: allowed 'theta' or 'beta'"
-                )))
-            }
-        };
+        let output = output_of(output)?;
         let a = obs.as_array();
         if a.shape()[1] != crate::task::OBS_DIM {
             return Err(PyValueError::new_err(format!(
@@ -212,26 +218,95 @@ impl PyFuzzyPolicy {
             return Err(PyValueError::new_err("observations must be finite"));
         }
         let n = a.shape()[0];
-        let rows: Vec<[f64; 4]> = a
+        let rows: Vec<[f32; 4]> = a
             .rows()
             .into_iter()
-            .map(|r| [r[0] as f64, r[1] as f64, r[2] as f64, r[3] as f64])
+            .map(|r| [r[0], r[1], r[2], r[3]])
             .collect();
         let mut out = vec![0.0f32; n];
+        let policy = &self.policy;
         py.detach(|| {
             for (o, r) in out.iter_mut().zip(&rows) {
-                let x = r[0] * self.x_limit;
-                let alpha = r[2] * 180.0;
-                let beta_ref = self.flc_t.beta_ref_deg(x, alpha);
-                let deg = if steer {
-                    self.flc_c.theta_deg(beta_ref - r[3] * self.jackknife)
-                } else {
-                    beta_ref
-                };
-                *o = (deg / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32;
+                *o = policy.act(r, output);
             }
         });
         let arr = PyArray1::from_vec(py, out);
         arr.reshape([n, 1])
+    }
+
+    /// Whole episodes in Rust: one from every case (`cases`, shape (n, 4), degrees) of an env
+    /// under `config` in `action_mode` (with its inner FLC_C read from `flc_c_fll`, as
+    /// `Batch`), this policy (`output`) acting on every step, exactly as the per-step vector
+    /// runner of `truck_env.evaluation` steps it. Returns `(outcomes (n,) uint8, steps (n,)
+    /// int64, final (n, 4) float64, path_length (n,) float64, paths)`, `paths` a list of
+    /// `(steps + 1, 2)` arrays with `record_paths`, else None. Releases the GIL; large batches
+    /// run on threads (`parallel_threshold`, as `Batch`).
+    #[pyo3(signature = (
+        config, cases, action_mode, output, flc_c_fll = None, record_paths = false,
+        parallel_threshold = PARALLEL_THRESHOLD
+    ))]
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    fn run_episodes<'py>(
+        &self,
+        py: Python<'py>,
+        config: &PyTaskConfig,
+        cases: PyReadonlyArray2<'py, f64>,
+        action_mode: &str,
+        output: &str,
+        flc_c_fll: Option<&str>,
+        record_paths: bool,
+        parallel_threshold: usize,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let output = output_of(output)?;
+        let mode = ActionMode::from_name(action_mode).map_err(to_py)?;
+        if cases.shape()[1] != 4 {
+            return Err(PyValueError::new_err(format!(
+                "cases must have shape (n, 4), got {}",
+                super::convert::py_shape(cases.shape())
+            )));
+        }
+        let flat = cases.as_slice().map_err(|_| not_contiguous("cases"))?;
+        let tracker = tracker_for(mode, flc_c_fll).map_err(to_py)?;
+        let policy = &self.policy;
+        let cfg = config.cfg;
+        let recs = py
+            .detach(|| {
+                run_episodes(
+                    cfg,
+                    mode,
+                    tracker,
+                    |o: &[f32; 4]| policy.act(o, output) as f64,
+                    flat,
+                    record_paths,
+                    parallel_threshold,
+                )
+            })
+            .map_err(to_py)?;
+        let n = recs.len();
+        let codes: Vec<u8> = recs.iter().map(|r| r.outcome as u8).collect();
+        let steps: Vec<i64> = recs.iter().map(|r| r.steps as i64).collect();
+        let length: Vec<f64> = recs.iter().map(|r| r.path_length).collect();
+        let fin: Vec<f64> = recs.iter().flat_map(|r| r.final_deg).collect();
+        let fin = PyArray1::from_vec(py, fin).reshape([n, 4])?;
+        let paths = if record_paths {
+            let list = PyList::empty(py);
+            for r in &recs {
+                let flat: Vec<f64> = r.path.iter().flat_map(|&(x, y)| [x, y]).collect();
+                list.append(PyArray1::from_vec(py, flat).reshape([r.path.len(), 2])?)?;
+            }
+            list.into_any()
+        } else {
+            py.None().into_bound(py)
+        };
+        PyTuple::new(
+            py,
+            [
+                PyArray1::from_vec(py, codes).into_any(),
+                PyArray1::from_vec(py, steps).into_any(),
+                fin.into_any(),
+                PyArray1::from_vec(py, length).into_any(),
+                paths,
+            ],
+        )
     }
 }

@@ -1,0 +1,396 @@
+//! Whole episodes of a Rust-side policy over the batch core, without returning to the caller
+//! between steps: what `truck_env.evaluation`'s per-step vector runner does, step for step,
+//! in one call ([`run_episodes`]).
+//!
+//! Every case starts one episode of a [`Batch`] in `NextStep` mode (`reset_to` the case);
+//! each step the policy acts on every running env's observation (an env whose episode ended
+//! gets the action 0, as the Python runner gives it, and its later steps are ignored), the
+//! batch steps (its vectorised kernel and threads), and each running env's rear path grows by
+//! `hypot(dx, dy)` of its step. An episode's record is taken at the step it ends. When a
+//! quarter of the batch has ended, the ended envs are dropped from it ([`Batch::retain`]),
+//! which changes no running env's arithmetic: the records are those of the per-step runner,
+//! bit for bit.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use super::{Autoreset, Batch, Outputs};
+use crate::control::{ActionMode, SetpointTracker};
+use crate::error::{Error, Result};
+use crate::task::{Outcome, TaskConfig, OBS_DIM};
+
+/// One episode's record, as `truck_env.evaluation.runner` builds it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeRecord {
+    /// How it ended (never `Running`).
+    pub outcome: Outcome,
+    /// Its length in steps.
+    pub steps: u32,
+    /// The state it ended in, `(x, y, alpha_deg, beta_deg)` (for docked and missed: the
+    /// dock-line crossing).
+    pub final_deg: [f64; 4],
+    /// The sum over its steps of the rear's step distance, `hypot(dx, dy)`, in step order.
+    pub path_length: f64,
+    /// With `record_paths`: the rear's positions `(x, y)`, the start and then one per step
+    /// (`steps + 1` points); empty otherwise.
+    pub path: Vec<(f64, f64)>,
+}
+
+/// Envs per rayon task when the policy's actions are computed on threads.
+const ACT_CHUNK: usize = 512;
+
+/// Runs one episode from every case (`cases_deg` row-major `(n, 4)`, `(x, y, alpha_deg,
+/// beta_deg)`, each validated as `Batch::reset_to` does) under `cfg`, action mode `mode`
+/// and its inner loop `tracker`, `policy` mapping an observation to a normalised action.
+/// Returns the records in case order. Batches of at least `parallel_threshold` envs are
+/// stepped (and their actions computed) on rayon's threads; the results do not depend on it.
+///
+/// Errors (typed, nothing run): no cases, a length that is not a multiple of 4, a case
+/// outside the workspace, a mode without its inner loop, a non-finite action from `policy`.
+pub fn run_episodes<P>(
+    cfg: TaskConfig,
+    mode: ActionMode,
+    tracker: Option<Arc<dyn SetpointTracker>>,
+    policy: P,
+    cases_deg: &[f64],
+    record_paths: bool,
+    parallel_threshold: usize,
+) -> Result<Vec<EpisodeRecord>>
+where
+    P: Fn(&[f32; OBS_DIM]) -> f64 + Sync,
+{
+    if cases_deg.len() % 4 != 0 {
+        return Err(Error::InvalidParam {
+            field: "cases",
+            value: cases_deg.len() as f64,
+            allowed: "a length that is a multiple of 4 (rows of x, y, alpha, beta)".into(),
+        });
+    }
+    let n = cases_deg.len() / 4;
+    let mut batch = Batch::new(cfg, n, mode, Autoreset::NextStep, tracker)?;
+    batch.set_parallel_threshold(parallel_threshold);
+    batch.reset_to(cases_deg)?;
+
+    let mut obs = vec![0.0f32; OBS_DIM * n];
+    let mut state = vec![0.0f64; 4 * n];
+    let mut steps = vec![0i64; n];
+    let mut rewards = vec![0.0f64; n];
+    let mut terminated = vec![false; n];
+    let mut truncated = vec![false; n];
+    let mut codes = vec![0u8; n];
+    let mut actions = vec![0.0f64; n];
+    batch.write_obs(&mut obs, Some(&mut state), None)?;
+
+    // Per batch slot: the case it runs, whether it is still running, where the rear was,
+    // the path so far.
+    let mut ids: Vec<usize> = (0..n).collect();
+    let mut live = vec![true; n];
+    let mut px: Vec<f64> = state.chunks_exact(4).map(|r| r[0]).collect();
+    let mut py: Vec<f64> = state.chunks_exact(4).map(|r| r[1]).collect();
+    let mut length = vec![0.0f64; n];
+    let mut paths: Vec<Vec<(f64, f64)>> = if record_paths {
+        px.iter().zip(&py).map(|(&x, &y)| vec![(x, y)]).collect()
+    } else {
+        Vec::new()
+    };
+    let mut records: Vec<Option<EpisodeRecord>> = vec![None; n];
+    let mut n_live = n;
+
+    while n_live > 0 {
+        let m = batch.len();
+        let act = |(a, (o, l)): (&mut [f64], (&[f32], &[bool]))| {
+            for ((a, o), &l) in a.iter_mut().zip(o.chunks_exact(OBS_DIM)).zip(l) {
+                *a = if l {
+                    policy(&[o[0], o[1], o[2], o[3]])
+                } else {
+                    0.0
+                };
+            }
+        };
+        if m >= parallel_threshold && m >= 2 * ACT_CHUNK {
+            actions[..m]
+                .par_chunks_mut(ACT_CHUNK)
+                .zip(
+                    obs[..OBS_DIM * m]
+                        .par_chunks(OBS_DIM * ACT_CHUNK)
+                        .zip(live[..m].par_chunks(ACT_CHUNK)),
+                )
+                .for_each(act);
+        } else {
+            act((&mut actions[..m], (&obs[..OBS_DIM * m], &live[..m])));
+        }
+        batch.step(
+            &actions[..m],
+            Outputs {
+                obs: &mut obs[..OBS_DIM * m],
+                rewards: &mut rewards[..m],
+                terminated: &mut terminated[..m],
+                truncated: &mut truncated[..m],
+                outcomes: &mut codes[..m],
+                state_deg: Some(&mut state[..4 * m]),
+                steps: Some(&mut steps[..m]),
+                final_obs: None,
+                final_state_deg: None,
+                final_steps: None,
+            },
+        )?;
+        let mut dead = 0usize;
+        for k in 0..m {
+            if !live[k] {
+                dead += 1;
+                continue;
+            }
+            let (nx, ny) = (state[4 * k], state[4 * k + 1]);
+            length[k] += (nx - px[k]).hypot(ny - py[k]);
+            px[k] = nx;
+            py[k] = ny;
+            if record_paths {
+                paths[k].push((nx, ny));
+            }
+            if terminated[k] || truncated[k] {
+                records[ids[k]] = Some(EpisodeRecord {
+                    outcome: Outcome::from_code(codes[k]).unwrap_or(Outcome::Running),
+                    steps: steps[k] as u32,
+                    final_deg: [
+                        state[4 * k],
+                        state[4 * k + 1],
+                        state[4 * k + 2],
+                        state[4 * k + 3],
+                    ],
+                    path_length: length[k],
+                    path: if record_paths {
+                        std::mem::take(&mut paths[k])
+                    } else {
+                        Vec::new()
+                    },
+                });
+                live[k] = false;
+                n_live -= 1;
+                dead += 1;
+            }
+        }
+        if n_live > 0 && 4 * dead >= m {
+            // Drop the ended envs: every per-slot vector keeps the running ones, in order.
+            let keep = live[..m].to_vec();
+            batch.retain(&keep);
+            let mut j = 0;
+            for k in 0..m {
+                if keep[k] {
+                    obs.copy_within(OBS_DIM * k..OBS_DIM * (k + 1), OBS_DIM * j);
+                    ids[j] = ids[k];
+                    px[j] = px[k];
+                    py[j] = py[k];
+                    length[j] = length[k];
+                    if record_paths {
+                        paths.swap(j, k);
+                    }
+                    live[j] = true;
+                    j += 1;
+                }
+            }
+            debug_assert_eq!(j, n_live);
+        }
+    }
+    Ok(records.into_iter().flatten().collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{tracker_for, FlcT, FuzzyObsPolicy, PolicyOutput};
+    use crate::task::observe;
+
+    /// The per-step runner, as `truck_env.evaluation.runner._run_vector` does it: every env
+    /// stepped until all have ended, nothing dropped.
+    fn per_step(
+        cfg: TaskConfig,
+        mode: ActionMode,
+        policy: &FuzzyObsPolicy,
+        out: PolicyOutput,
+        cases: &[f64],
+    ) -> Vec<EpisodeRecord> {
+        let n = cases.len() / 4;
+        let mut b = Batch::new(
+            cfg,
+            n,
+            mode,
+            Autoreset::NextStep,
+            tracker_for(mode, None).unwrap(),
+        )
+        .unwrap();
+        b.reset_to(cases).unwrap();
+        let mut obs = vec![0.0f32; 4 * n];
+        let mut st = vec![0.0; 4 * n];
+        b.write_obs(&mut obs, Some(&mut st), None).unwrap();
+        let mut recs: Vec<Option<EpisodeRecord>> = vec![None; n];
+        let mut len = vec![0.0; n];
+        let mut paths: Vec<Vec<(f64, f64)>> =
+            (0..n).map(|i| vec![(st[4 * i], st[4 * i + 1])]).collect();
+        let (mut rw, mut te, mut tr, mut co, mut sp) = (
+            vec![0.0; n],
+            vec![false; n],
+            vec![false; n],
+            vec![0u8; n],
+            vec![0i64; n],
+        );
+        while recs.iter().any(Option::is_none) {
+            let acts: Vec<f64> = (0..n)
+                .map(|i| match recs[i] {
+                    None => policy.act(
+                        &[obs[4 * i], obs[4 * i + 1], obs[4 * i + 2], obs[4 * i + 3]],
+                        out,
+                    ) as f64,
+                    Some(_) => 0.0,
+                })
+                .collect();
+            let prev = st.clone();
+            b.step(
+                &acts,
+                Outputs {
+                    obs: &mut obs,
+                    rewards: &mut rw,
+                    terminated: &mut te,
+                    truncated: &mut tr,
+                    outcomes: &mut co,
+                    state_deg: Some(&mut st),
+                    steps: Some(&mut sp),
+                    final_obs: None,
+                    final_state_deg: None,
+                    final_steps: None,
+                },
+            )
+            .unwrap();
+            for i in 0..n {
+                if recs[i].is_some() {
+                    continue;
+                }
+                len[i] += (st[4 * i] - prev[4 * i]).hypot(st[4 * i + 1] - prev[4 * i + 1]);
+                paths[i].push((st[4 * i], st[4 * i + 1]));
+                if te[i] || tr[i] {
+                    recs[i] = Some(EpisodeRecord {
+                        outcome: Outcome::from_code(co[i]).unwrap(),
+                        steps: sp[i] as u32,
+                        final_deg: [st[4 * i], st[4 * i + 1], st[4 * i + 2], st[4 * i + 3]],
+                        path_length: len[i],
+                        path: paths[i].clone(),
+                    });
+                }
+            }
+        }
+        recs.into_iter().flatten().collect()
+    }
+
+    fn cases(n: usize) -> Vec<f64> {
+        let mut s = 0x9e37_79b9_7f4a_7c15u64;
+        let mut u = |lo: f64, hi: f64| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            lo + (hi - lo) * ((s >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        (0..n)
+            .flat_map(|_| {
+                [
+                    u(-100.0, 100.0),
+                    u(20.0, 200.0),
+                    u(-180.0, 180.0),
+                    u(-60.0, 60.0),
+                ]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fused_equals_per_step_in_every_mode() {
+        let p = FuzzyObsPolicy {
+            flc_t: FlcT::default(),
+            flc_c: Default::default(),
+            x_limit: 100.0,
+            jackknife: 90.0,
+        };
+        let cs = cases(700);
+        for model in [
+            crate::dynamics::Model::Paper,
+            crate::dynamics::Model::Kinematic,
+        ] {
+            let cfg = TaskConfig {
+                model,
+                max_steps: 300,
+                ..TaskConfig::default()
+            };
+            for (mode, out) in [
+                (ActionMode::Setpoint, PolicyOutput::Beta),
+                (ActionMode::Hitch, PolicyOutput::Beta),
+                (ActionMode::Steer, PolicyOutput::Theta),
+            ] {
+                let want = per_step(cfg, mode, &p, out, &cs);
+                for threshold in [usize::MAX, 1] {
+                    let got = run_episodes(
+                        cfg,
+                        mode,
+                        tracker_for(mode, None).unwrap(),
+                        |o: &[f32; 4]| p.act(o, out) as f64,
+                        &cs,
+                        true,
+                        threshold,
+                    )
+                    .unwrap();
+                    assert_eq!(got.len(), want.len());
+                    for (g, w) in got.iter().zip(&want) {
+                        assert_eq!(g.outcome, w.outcome);
+                        assert_eq!(g.steps, w.steps);
+                        assert_eq!(g.final_deg.map(f64::to_bits), w.final_deg.map(f64::to_bits));
+                        assert_eq!(g.path_length.to_bits(), w.path_length.to_bits());
+                        assert_eq!(g.path, w.path);
+                        assert_eq!(g.path.len(), g.steps as usize + 1);
+                    }
+                    let ended: std::collections::HashSet<_> =
+                        got.iter().map(|r| r.outcome).collect();
+                    assert!(ended.len() >= 2, "{mode:?}: {ended:?}");
+                }
+            }
+        }
+        // The observation the policy sees first is the start's.
+        let cfg = TaskConfig::default();
+        let s = cfg.initial_state(cs[0], cs[1], cs[2], cs[3]).unwrap();
+        assert_eq!(observe(&cfg, &s).len(), 4);
+    }
+
+    #[test]
+    fn bad_input_is_a_typed_error() {
+        let run = |cases: &[f64], mode| {
+            run_episodes(
+                TaskConfig::default(),
+                mode,
+                None,
+                |_: &[f32; 4]| 0.0,
+                cases,
+                false,
+                usize::MAX,
+            )
+        };
+        assert!(matches!(
+            run(&[0.0; 5], ActionMode::Steer),
+            Err(Error::InvalidParam { .. })
+        ));
+        assert!(run(&[], ActionMode::Steer).is_err());
+        assert!(run(&[0.0, -1.0, 0.0, 0.0], ActionMode::Steer).is_err());
+        assert!(matches!(
+            run(&[0.0, 10.0, 0.0, 0.0], ActionMode::Setpoint),
+            Err(Error::Incompatible { .. })
+        ));
+        let r = run(&[0.0, 10.5, 0.0, 0.0], ActionMode::Steer).unwrap();
+        assert_eq!((r[0].outcome, r[0].steps), (Outcome::Docked, 11));
+        let nan = run_episodes(
+            TaskConfig::default(),
+            ActionMode::Steer,
+            None,
+            |_: &[f32; 4]| f64::NAN,
+            &[0.0, 10.5, 0.0, 0.0],
+            false,
+            usize::MAX,
+        );
+        assert!(matches!(nan, Err(Error::NonFiniteAction(_))));
+    }
+}
