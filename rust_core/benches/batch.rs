@@ -1,12 +1,14 @@
-//! Criterion benches of the Rust side: one single-episode step, and one batch step of 4096
-//! `steer` envs on one thread (target: under 50 ns per env).
+//! Criterion benches of the Rust side: one single-episode step, one batch step of 4096
+//! `steer` envs on one thread (target: under 50 ns per env), the same in `setpoint` mode
+//! (FLC_C per env), and whole fused episodes of the fuzzy cascade.
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use truck_core::batch::{Autoreset, Batch, Outputs};
-use truck_core::control::ActionMode;
-use truck_core::task::{Episode, TaskConfig};
+use rand_core::SeedableRng;
+use truck_core::batch::{run_episodes, Autoreset, Batch, Outputs};
+use truck_core::control::{tracker_for, ActionMode, FlcC, FlcT, FuzzyObsPolicy, PolicyOutput};
+use truck_core::task::{sample_state, Episode, TaskConfig};
 
 fn single_step(c: &mut Criterion) {
     let mut e = Episode::new(TaskConfig::default(), ActionMode::Steer, None).unwrap();
@@ -27,12 +29,23 @@ fn single_step(c: &mut Criterion) {
 }
 
 fn batch_step(c: &mut Criterion, name: &str, n: usize, threshold: usize, autotune: bool) {
+    batch_step_mode(c, name, n, threshold, autotune, ActionMode::Steer);
+}
+
+fn batch_step_mode(
+    c: &mut Criterion,
+    name: &str,
+    n: usize,
+    threshold: usize,
+    autotune: bool,
+    mode: ActionMode,
+) {
     let mut b = Batch::new(
         TaskConfig::default(),
         n,
-        ActionMode::Steer,
+        mode,
         Autoreset::NextStep,
-        None,
+        tracker_for(mode, None).unwrap(),
     )
     .unwrap();
     let seeds: Vec<u64> = (0..n as u64).collect();
@@ -76,7 +89,50 @@ fn batch_benches(c: &mut Criterion) {
     batch_step(c, "batch_step_steer_1_thread", 4096, usize::MAX, false);
     batch_step(c, "batch_step_steer_threaded", 4096, 1024, false);
     batch_step(c, "batch_step_steer_autotuned", 4096, 1024, true);
+    batch_step_mode(
+        c,
+        "batch_step_setpoint_1_thread",
+        4096,
+        usize::MAX,
+        false,
+        ActionMode::Setpoint,
+    );
 }
 
-criterion_group!(benches, single_step, batch_benches);
+/// Whole episodes of the fuzzy cascade in Rust (`batch::run_episodes`), 1024 cases from the
+/// standard reset box, one thread: episodes per second.
+fn fused_episodes(c: &mut Criterion) {
+    let cfg = TaskConfig::default();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let cases: Vec<f64> = (0..1024)
+        .flat_map(|_| sample_state(&mut rng, &cfg.reset).to_degrees())
+        .collect();
+    let p = FuzzyObsPolicy {
+        flc_t: FlcT::default(),
+        flc_c: FlcC::default(),
+        x_limit: 100.0,
+        jackknife: 90.0,
+    };
+    let mut g = c.benchmark_group("fused_episodes_fuzzy_1_thread");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(1024));
+    g.bench_function("1024", |b| {
+        b.iter(|| {
+            let r = run_episodes(
+                cfg,
+                ActionMode::Setpoint,
+                tracker_for(ActionMode::Setpoint, None).unwrap(),
+                |o: &[f32; 4]| p.act(o, PolicyOutput::Beta) as f64,
+                &cases,
+                false,
+                usize::MAX,
+            )
+            .unwrap();
+            black_box(r.len())
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, single_step, batch_benches, fused_episodes);
 criterion_main!(benches);

@@ -1,8 +1,8 @@
 //! Inference cost of the default controllers (targets: FLC_T < 1 us, FLC_C < 0.3 us).
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::hint::black_box;
-use truck_core::control::{default_flc_c, default_flc_t, Cascade};
+use truck_core::control::{default_flc_c, default_flc_t, Cascade, FlcC, FlcT};
 use truck_core::dynamics::State;
 
 fn inputs(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<f64> {
@@ -53,5 +53,56 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+/// Batched and amortised (the targets: FLC_C <= 30 ns, FLC_T <= 100 ns per call): 1024
+/// calls per iteration through the controllers as the batch and the fused runner call them,
+/// against the general inference path on the same inputs (same bits, see the tests).
+fn batched(c: &mut Criterion) {
+    let flc_t = FlcT::default();
+    let flc_c = FlcC::default();
+    let (t, fc) = (default_flc_t(), default_flc_c());
+    let xs = inputs(1024, -100.0, 100.0, 1);
+    let alphas = inputs(1024, -90.0, 90.0, 2);
+    let gammas = inputs(1024, -40.0, 40.0, 3);
+    let mut g = c.benchmark_group("batched_1024");
+    g.throughput(Throughput::Elements(1024));
+    g.bench_function("flc_c theta_deg", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for &x in &gammas {
+                acc += flc_c.theta_deg(black_box(x));
+            }
+            black_box(acc)
+        })
+    });
+    g.bench_function("flc_c general path", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for &x in &gammas {
+                acc += fc.infer_general(&[black_box(x)]).value;
+            }
+            black_box(acc)
+        })
+    });
+    g.bench_function("flc_t beta_ref_deg", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for (&x, &a) in xs.iter().zip(&alphas) {
+                acc += flc_t.beta_ref_deg(black_box(x), black_box(a));
+            }
+            black_box(acc)
+        })
+    });
+    g.bench_function("flc_t general path", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for (&x, &a) in xs.iter().zip(&alphas) {
+                acc += t.infer_general(&[black_box(x), black_box(a)]).value;
+            }
+            black_box(acc)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, batched);
 criterion_main!(benches);

@@ -34,14 +34,29 @@ fn piece(y0: f64, y1: f64, g0: f64, g1: f64) -> (f64, f64) {
 /// of two (exact), so such engines get the same centroid they would have in exact arithmetic
 /// instead of NaN. Ordinary ranges take the direct path only.
 pub fn centroid(points: &[[f64; 4]], heights: &[f64], lo: f64, hi: f64) -> Option<f64> {
-    let (area, moment) = area_moment(points, heights, lo, hi)?;
+    centroid_cap::<MAX_OUTPUT_TERMS, MAX_BREAKS>(points, heights, lo, hi)
+}
+
+/// [`centroid`] with scratch arrays for at most `CAP` terms (`BREAKS >= 4 CAP + 2`): the same
+/// arithmetic in the same order, so the same bits, for any `CAP` at least the number of
+/// terms given (extra terms are ignored). Small engines use a small `CAP`: the scratch space
+/// is then a few hundred bytes instead of about 8 KB to clear per call.
+#[inline]
+pub(crate) fn centroid_cap<const CAP: usize, const BREAKS: usize>(
+    points: &[[f64; 4]],
+    heights: &[f64],
+    lo: f64,
+    hi: f64,
+) -> Option<f64> {
+    const { assert!(BREAKS >= 4 * CAP + 2 && CAP <= MAX_OUTPUT_TERMS) };
+    let (area, moment) = area_moment::<CAP, BREAKS>(points, heights, lo, hi)?;
     if area.is_finite() && moment.is_finite() {
         return (area > 0.0).then(|| (moment / area).clamp(lo, hi));
     }
     // Overflow: scale every coordinate by 2^-k so that all magnitudes are at most 1/2. Scaling
     // by a power of two is exact (underflow only loses widths far below the range's), and the
     // centroid scales with the points.
-    let n = points.len().min(heights.len()).min(MAX_OUTPUT_TERMS);
+    let n = points.len().min(heights.len()).min(CAP);
     let mut m = lo.abs().max(hi.abs());
     for p in &points[..n] {
         for v in p {
@@ -52,12 +67,12 @@ pub fn centroid(points: &[[f64; 4]], heights: &[f64], lo: f64, hi: f64) -> Optio
         return None;
     }
     let k = m.log2().ceil() as i32 + 1; // m > 1e154 here, so 500 < k <= 1025
-    let mut scaled = [[0.0f64; 4]; MAX_OUTPUT_TERMS];
+    let mut scaled = [[0.0f64; 4]; CAP];
     for (q, p) in scaled.iter_mut().zip(&points[..n]) {
         *q = p.map(|v| mul_pow2(v, -k));
     }
     let (slo, shi) = (mul_pow2(lo, -k), mul_pow2(hi, -k));
-    let (area, moment) = area_moment(&scaled[..n], &heights[..n], slo, shi)?;
+    let (area, moment) = area_moment::<CAP, BREAKS>(&scaled[..n], &heights[..n], slo, shi)?;
     if area > 0.0 && area.is_finite() && moment.is_finite() {
         Some(mul_pow2((moment / area).clamp(slo, shi), k).clamp(lo, hi))
     } else {
@@ -75,17 +90,22 @@ fn mul_pow2(v: f64, e: i32) -> f64 {
 
 /// Area and first moment of the aggregate over `[lo, hi]`; `None` if no term is active.
 #[inline]
-fn area_moment(points: &[[f64; 4]], heights: &[f64], lo: f64, hi: f64) -> Option<(f64, f64)> {
+fn area_moment<const CAP: usize, const BREAKS: usize>(
+    points: &[[f64; 4]],
+    heights: &[f64],
+    lo: f64,
+    hi: f64,
+) -> Option<(f64, f64)> {
     // Active clipped terms: corners q0..q3, height h, original corners p.
-    let mut q = [[0.0f64; 4]; MAX_OUTPUT_TERMS];
-    let mut p = [[0.0f64; 4]; MAX_OUTPUT_TERMS];
-    let mut h = [0.0f64; MAX_OUTPUT_TERMS];
+    let mut q = [[0.0f64; 4]; CAP];
+    let mut p = [[0.0f64; 4]; CAP];
+    let mut h = [0.0f64; CAP];
     let mut n = 0usize;
-    let mut breaks = [0.0f64; MAX_BREAKS];
+    let mut breaks = [0.0f64; BREAKS];
     breaks[0] = lo;
     breaks[1] = hi;
     let mut nb = 2usize;
-    for (pt, &ht) in points.iter().zip(heights).take(MAX_OUTPUT_TERMS) {
+    for (pt, &ht) in points.iter().zip(heights).take(CAP) {
         // Skips 0, negatives and NaN alike.
         if ht.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             continue;
@@ -111,12 +131,12 @@ fn area_moment(points: &[[f64; 4]], heights: &[f64], lo: f64, hi: f64) -> Option
         return None;
     }
     let breaks = &mut breaks[..nb];
-    breaks.sort_unstable_by(f64::total_cmp);
+    sort_breaks(breaks);
 
     let mut area = 0.0f64;
     let mut moment = 0.0f64;
-    let mut lu = [0.0f64; MAX_OUTPUT_TERMS];
-    let mut lv = [0.0f64; MAX_OUTPUT_TERMS];
+    let mut lu = [0.0f64; CAP];
+    let mut lv = [0.0f64; CAP];
     for w in breaks.windows(2) {
         let (u, v) = (w[0], w[1]);
         if v <= u {
@@ -156,6 +176,25 @@ fn area_moment(points: &[[f64; 4]], heights: &[f64], lo: f64, hi: f64) -> Option
         }
     }
     Some((area, moment))
+}
+
+/// Sorts by `f64::total_cmp`. The order is total, so every correct sort gives the same
+/// sequence; insertion sort is the fastest for the few dozen points an engine has.
+#[inline]
+fn sort_breaks(v: &mut [f64]) {
+    if v.len() > 48 {
+        v.sort_unstable_by(f64::total_cmp);
+        return;
+    }
+    for i in 1..v.len() {
+        let x = v[i];
+        let mut j = i;
+        while j > 0 && v[j - 1].total_cmp(&x) == std::cmp::Ordering::Greater {
+            v[j] = v[j - 1];
+            j -= 1;
+        }
+        v[j] = x;
+    }
 }
 
 /// Area and moment on `[u, v]` of the upper envelope of the lines through `(u, lu[i])` and
@@ -240,6 +279,28 @@ mod tests {
 
     fn tri(a: f64, b: f64, c: f64) -> [f64; 4] {
         [a, b, b, c]
+    }
+
+    #[test]
+    fn insertion_sort_is_the_std_sort() {
+        let mut s = 0x243f_6a88_85a3_08d3u64;
+        for len in 0..60 {
+            let mut v: Vec<f64> = (0..len)
+                .map(|_| {
+                    s ^= s << 13;
+                    s ^= s >> 7;
+                    s ^= s << 17;
+                    [0.0, -0.0, 1.5, -3.0, (s >> 11) as f64 / 1e15][(s % 5) as usize]
+                })
+                .collect();
+            let mut w = v.clone();
+            sort_breaks(&mut v);
+            w.sort_unstable_by(f64::total_cmp);
+            assert_eq!(
+                v.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                w.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+            );
+        }
     }
 
     #[test]

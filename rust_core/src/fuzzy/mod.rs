@@ -398,7 +398,20 @@ struct Compiled {
     out_points: Vec<[f64; 4]>,
     out_range: (f64, f64),
     fallback: f64,
+    /// The fast path's rule index. Input 0 is the pivot: `pivot_rules[t]` lists the rules
+    /// with an antecedent on input 0's term `t` (only those can fire when `t` does);
+    /// `free_rules` those without an antecedent on input 0 (always evaluated).
+    pivot_rules: Vec<Vec<u16>>,
+    free_rules: Vec<u16>,
+    /// Per rule: its range in `ante`.
+    rule_start: Vec<u32>,
 }
+
+/// Engines with at most this many output terms and input terms take the small-scratch path
+/// (same arithmetic, so the same bits as the general one; see `Engine::infer_unchecked`).
+const SMALL_OUT: usize = 8;
+const SMALL_IN: usize = 32;
+const SMALL_BREAKS: usize = 4 * SMALL_OUT + 2;
 
 /// A Mamdani engine with one output variable and one rule block.
 #[derive(Clone, Debug, PartialEq)]
@@ -513,12 +526,31 @@ impl Engine {
             rule_end.push(ante.len() as u32);
             consequent.push(r.consequent as u16);
         }
+        let mut pivot_rules = vec![Vec::new(); inputs[0].terms.len()];
+        let mut free_rules = Vec::new();
+        let mut rule_start = Vec::with_capacity(rule_block.rules.len());
+        for (r, rule) in rule_block.rules.iter().enumerate() {
+            rule_start.push(if r == 0 { 0 } else { rule_end[r - 1] });
+            let mut on_pivot = false;
+            for &(vi, ti) in &rule.antecedents {
+                if vi == 0 && !pivot_rules[ti].contains(&(r as u16)) {
+                    pivot_rules[ti].push(r as u16);
+                }
+                on_pivot |= vi == 0;
+            }
+            if !on_pivot {
+                free_rules.push(r as u16);
+            }
+        }
         let compiled = Compiled {
             inputs: cin,
             in_points,
             ante,
             rule_end,
             consequent,
+            pivot_rules,
+            free_rules,
+            rule_start,
             out_points: output.terms.iter().map(|t| t.shape.points()).collect(),
             out_range: output.range,
             fallback: output.fallback(),
@@ -611,8 +643,90 @@ impl Engine {
     /// The hot-path inference: no checks, no allocation. `inputs` must hold one value per
     /// input variable (extra values are ignored; a shorter slice panics); a NaN input has
     /// membership 0 in every term.
+    ///
+    /// Engines of at most 8 output terms and 32 input terms (the paper's controllers and
+    /// most hand-written ones) take a fast path with the same arithmetic in the same order,
+    /// so the same bits: small scratch arrays, and only the rules that can fire (those on a
+    /// firing term of the first input, plus the rules not on the first input) evaluated;
+    /// a rule that cannot fire has strength 0 and changes no clip level.
     #[inline]
     pub fn infer_unchecked(&self, inputs: &[f64]) -> Inference {
+        let c = &self.compiled;
+        if c.out_points.len() <= SMALL_OUT && c.in_points.len() <= SMALL_IN {
+            self.infer_small(inputs)
+        } else {
+            self.infer_general(inputs)
+        }
+    }
+
+    /// The fast path of [`Engine::infer_unchecked`] (see there).
+    #[inline]
+    fn infer_small(&self, inputs: &[f64]) -> Inference {
+        let c = &self.compiled;
+        let mut mu = [0.0f64; SMALL_IN];
+        for (i, &(lo, hi, start, end)) in c.inputs.iter().enumerate() {
+            let x = inputs[i].clamp(lo, hi);
+            for (m, p) in mu[start..end].iter_mut().zip(&c.in_points[start..end]) {
+                *m = membership(p, x);
+            }
+        }
+        let mut heights = [0.0f64; SMALL_OUT];
+        let mut fire = |r: u16| {
+            let r = r as usize;
+            let mut s = 1.0f64;
+            for &a in &c.ante[c.rule_start[r] as usize..c.rule_end[r] as usize] {
+                s = s.min(mu[a as usize]);
+            }
+            let t = c.consequent[r] as usize;
+            if s > heights[t] {
+                heights[t] = s;
+            }
+        };
+        let (_, _, p0, p1) = c.inputs[0];
+        for (t, rules) in c.pivot_rules.iter().enumerate().take(p1 - p0) {
+            if mu[p0 + t] > 0.0 {
+                for &r in rules {
+                    fire(r);
+                }
+            }
+        }
+        for &r in &c.free_rules {
+            fire(r);
+        }
+        // Only the terms with a positive clip level, in order: the centroid skips the others
+        // anyway, so this is the same arithmetic, with scratch sized for what fired.
+        let mut pts = [[0.0f64; 4]; SMALL_OUT];
+        let mut hts = [0.0f64; SMALL_OUT];
+        let mut n = 0usize;
+        for (p, &h) in c.out_points.iter().zip(&heights) {
+            if h > 0.0 {
+                pts[n] = *p;
+                hts[n] = h;
+                n += 1;
+            }
+        }
+        let (lo, hi) = c.out_range;
+        let (pts, hts) = (&pts[..n], &hts[..n]);
+        let value = match n {
+            0 => None,
+            1 | 2 => centroid::centroid_cap::<2, 10>(pts, hts, lo, hi),
+            3 | 4 => centroid::centroid_cap::<4, 18>(pts, hts, lo, hi),
+            _ => centroid::centroid_cap::<SMALL_OUT, SMALL_BREAKS>(pts, hts, lo, hi),
+        };
+        match value {
+            Some(value) => Inference { value, fired: true },
+            None => Inference {
+                value: c.fallback,
+                fired: false,
+            },
+        }
+    }
+
+    /// The general path: every membership, every rule, scratch for the largest engine.
+    /// [`Engine::infer_unchecked`] gives the same bits; kept for the tests that say so.
+    #[inline]
+    #[doc(hidden)]
+    pub fn infer_general(&self, inputs: &[f64]) -> Inference {
         let mut heights = [0.0f64; MAX_OUTPUT_TERMS];
         let n_out = self.clip_levels_into(inputs, &mut heights, None);
         let (lo, hi) = self.compiled.out_range;
@@ -972,6 +1086,118 @@ mod tests {
             assert!(err.to_string().contains(msg), "{rule}: {err}");
         }
         assert!(Engine::new("e", vec![a], o, &[]).is_err());
+    }
+
+    /// The fast inference path (small scratch, only the rules that can fire) gives the
+    /// general path's bits: the shipped controllers (hand and tuned), an engine with rules
+    /// off the first input and a repeated antecedent, inputs past the ranges, on the term
+    /// corners, and NaN.
+    #[test]
+    fn fast_path_is_the_general_path_bit_for_bit() {
+        // The Python package's tuned preset, when the crate sits in the repository.
+        let preset = |f: &str| {
+            let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../truck_env/presets/tuned/");
+            std::fs::read_to_string(format!("{dir}{f}"))
+                .ok()
+                .and_then(|t| Engine::from_fll(&t).ok())
+        };
+        let odd = {
+            let a = InputVariable::new(
+                "a",
+                (-5.0, 5.0),
+                vec![
+                    Term::trapezoid("lo", -5.0, -5.0, -1.0, 0.5).unwrap(),
+                    Term::triangle("mid", -2.0, 0.0, 2.0).unwrap(),
+                    Term::trapezoid("hi", -0.5, 1.0, 5.0, 5.0).unwrap(),
+                ],
+            )
+            .unwrap();
+            let b = InputVariable::new(
+                "b",
+                (0.0, 1.0),
+                vec![
+                    Term::triangle("s", 0.0, 0.0, 0.7).unwrap(),
+                    Term::triangle("l", 0.2, 1.0, 1.0).unwrap(),
+                ],
+            )
+            .unwrap();
+            let o = OutputVariable::new(
+                "o",
+                (-2.0, 2.0),
+                vec![
+                    Term::triangle("n", -3.0, -1.0, 0.5).unwrap(),
+                    Term::trapezoid("z", -1.0, -0.2, 0.2, 1.0).unwrap(),
+                    Term::triangle("p", -0.5, 1.0, 3.0).unwrap(),
+                ],
+            )
+            .unwrap();
+            Engine::new(
+                "odd",
+                vec![a, b],
+                o,
+                &[
+                    "if a is lo and b is s then o is n",
+                    "if b is l then o is p",
+                    "if a is mid and a is hi then o is z",
+                    "if b is s and a is mid then o is z",
+                    "if a is hi then o is p",
+                ],
+            )
+            .unwrap()
+        };
+        let mut engines = vec![
+            crate::control::default_flc_t(),
+            crate::control::default_flc_c(),
+            odd,
+        ];
+        engines.extend(preset("flc_t.fll"));
+        engines.extend(preset("flc_c.fll"));
+        let mut state = 0x5851_f42d_4c95_7f2du64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for e in &engines {
+            let corners: Vec<Vec<f64>> = e
+                .inputs()
+                .iter()
+                .map(|v| {
+                    v.terms()
+                        .iter()
+                        .flat_map(|t| t.shape().points())
+                        .chain([v.range().0, v.range().1, f64::NAN, 1e300, -1e300])
+                        .collect()
+                })
+                .collect();
+            let mut checked = 0;
+            for k in 0..40_000 {
+                let x: Vec<f64> = e
+                    .inputs()
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| {
+                        let (lo, hi) = v.range();
+                        if k % 5 == 0 {
+                            corners[i][(rnd() * corners[i].len() as f64) as usize]
+                        } else {
+                            lo - 0.1 * (hi - lo) + 1.2 * (hi - lo) * rnd()
+                        }
+                    })
+                    .collect();
+                let (f, g) = (e.infer_unchecked(&x), e.infer_general(&x));
+                assert_eq!(f.fired, g.fired, "{} at {x:?}", e.name());
+                assert_eq!(
+                    f.value.to_bits(),
+                    g.value.to_bits(),
+                    "{} at {x:?}",
+                    e.name()
+                );
+                checked += 1;
+            }
+            assert_eq!(checked, 40_000);
+        }
     }
 
     #[test]
