@@ -62,8 +62,21 @@ def test_quick_run_reports_the_machine_the_kernel_and_every_target():
         assert set(r["vector"][n]) == {"truck steer", "numpy steer", "cartpole vector"}
         assert all(v > 0 for v in r["vector"][n].values())
     assert set(r["fuzzy"]) == {"fuzzy steer", "fuzzy setpoint", "fuzzy hitch"}
+    e = r["eval"]
+    assert e["cases"] == 200 and e["same records"] is True
+    assert e["fused episodes/s"] > 0 and e["vector episodes/s"] > 0
     targets = {t["target"]: t for t in r["targets"]}
-    assert len(targets) == 5
+    assert list(targets)[:4] == [
+        "setpoint N=4096 vs steer N=4096",
+        "setpoint N=4096 vs numpy steer loop",
+        "steer N=4096 vs CartPoleVectorEnv",
+        "fused eval vs per-step eval (fuzzy)",
+    ]
+    assert len(targets) == 8
+    assert [t["needed"] for t in r["targets"][:4]] == [0.5, 2.0, 2.0, 10.0]
+    fused = targets["fused eval vs per-step eval (fuzzy)"]
+    assert fused["ratio"] == pytest.approx(e["fused episodes/s"] / e["vector episodes/s"])
+    assert fused["met"] == (fused["ratio"] >= 10.0)
     # Sizes that were not run give no ratio, and so no pass.
     t4096 = targets["steer N=4096 vs numpy"]
     assert math.isnan(t4096["ratio"]) and t4096["met"] is False
@@ -74,4 +87,11 @@ def test_quick_run_reports_the_machine_the_kernel_and_every_target():
     text = bench.report(r)
     assert f"batch kernel {_core.BATCH_KERNEL}" in text
     assert "steer N=16 vs numpy" in text
+    assert "(d) truck-env eval" in text and "same records: yes" in text
+    # The targets section names the CPU and the kernel, and marks each target ok or MISS.
+    tail = text[text.index("\ntargets (") :]
+    assert r["machine"]["cpu"] in tail.splitlines()[1] and _core.BATCH_KERNEL in tail
+    marks = [line.split()[0] for line in tail.splitlines()[2:]]
+    assert len(marks) == 8 and set(marks) <= {"ok", "MISS"}
+    assert "MISS setpoint N=4096 vs steer N=4096" in text  # not run: no ratio
     json.dumps(r)  # the --json output is plain JSON

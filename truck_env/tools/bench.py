@@ -4,8 +4,11 @@
 ways; (b) vector steps per second (env-steps, i.e. N per call) at N = 1, 16, 256, 4096 in
 ``steer`` and ``setpoint`` modes, against Gymnasium's ``CartPoleVectorEnv`` and against
 ``NumpyTruckVectorEnv``, a plain numpy vectorised implementation of the same paper dynamics
-written here as a user would; (c) fuzzy-baseline evaluation throughput (episodes per second).
-Every figure is the median over repeats. ``--json PATH`` writes them all.
+written here as a user would; (c) fuzzy-baseline evaluation throughput (episodes per second);
+(d) ``truck-env eval`` of the fuzzy cascade on the same random cases, fused (whole episodes in
+Rust, ``backend="fused"``) against the per-step vector runner (``backend="vector"``). Then the
+targets of issue 16 (and the older ones), each ok or MISS. Every figure is the median over
+repeats, all in one process. ``--json PATH`` writes them all.
 """
 
 from __future__ import annotations
@@ -265,6 +268,30 @@ def bench_fuzzy(n: int, episodes: int, repeats: int) -> dict[str, float]:
     return out
 
 
+def bench_eval(n: int, repeats: int) -> dict[str, Any]:
+    """Episodes per second of ``run_episodes`` for the fuzzy cascade on the first ``n`` cases
+    of the ``random`` suite: fused (whole episodes in Rust) and per step (the vector runner,
+    one call into Rust per step, the policy called from Python), alternating, in this
+    process; and whether their records are equal."""
+    from truck_env.evaluation.policy import resolve_policies
+    from truck_env.evaluation.runner import run_episodes
+    from truck_env.evaluation.suites import make_suite
+
+    cases = make_suite("random", episodes=n).cases
+    (policy,) = resolve_policies(["fuzzy"])
+    rates: dict[str, list[float]] = {"fused": [], "vector": []}
+    records: dict[str, Any] = {}
+    for _ in range(repeats):
+        for backend in ("fused", "vector"):
+            t0 = time.perf_counter()
+            records[backend], _ = run_episodes(policy, cases, backend=backend, progress=False)
+            rates[backend].append(n / (time.perf_counter() - t0))
+    out: dict[str, Any] = {f"{k} episodes/s": statistics.median(v) for k, v in rates.items()}
+    out["cases"] = n
+    out["same records"] = records["fused"] == records["vector"]
+    return out
+
+
 def run(quick: bool = False, sizes=SIZES, modes=MODES) -> dict[str, Any]:
     repeats = 3 if quick else 7
     seconds = 0.05 if quick else 0.25
@@ -272,6 +299,7 @@ def run(quick: bool = False, sizes=SIZES, modes=MODES) -> dict[str, Any]:
     results["single"] = bench_single(seconds, repeats)
     results["vector"] = bench_vector(sizes, modes, seconds, repeats)
     results["fuzzy"] = bench_fuzzy(256, 256 if quick else 2048, 3 if quick else 5)
+    results["eval"] = bench_eval(200 if quick else 2000, 3 if quick else 5)
     results["targets"] = targets(results)
     return results
 
@@ -281,14 +309,22 @@ def _ratio(a: float | None, b: float | None) -> float:
 
 
 def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
-    v, s = r["vector"], r["single"]
+    """Issue 16's targets (the first four), then the older ones; a ratio that was not measured
+    is NaN and never met."""
+    v, s, e = r["vector"], r["single"], r.get("eval", {})
     get = lambda n, k: v.get(str(n), {}).get(k)  # noqa: E731
     rows = [
-        ("steer N=4096 vs numpy", _ratio(get(4096, "truck steer"), get(4096, "numpy steer")), 2.0),
+        ("setpoint N=4096 vs steer N=4096",
+         _ratio(get(4096, "truck setpoint"), get(4096, "truck steer")), 0.5),
+        ("setpoint N=4096 vs numpy steer loop",
+         _ratio(get(4096, "truck setpoint"), get(4096, "numpy steer")), 2.0),
         ("steer N=4096 vs CartPoleVectorEnv",
-         _ratio(get(4096, "truck steer"), get(4096, "cartpole vector")), 1.0),
+         _ratio(get(4096, "truck steer"), get(4096, "cartpole vector")), 2.0),
+        ("fused eval vs per-step eval (fuzzy)",
+         _ratio(e.get("fused episodes/s"), e.get("vector episodes/s")), 10.0),
+        ("steer N=4096 vs numpy", _ratio(get(4096, "truck steer"), get(4096, "numpy steer")), 2.0),
         ("steer N=16 vs numpy", _ratio(get(16, "truck steer"), get(16, "numpy steer")), 10.0),
-        ("setpoint N=4096 vs numpy",
+        ("setpoint N=4096 vs numpy setpoint",
          _ratio(get(4096, "truck setpoint"), get(4096, "numpy setpoint")), 1.0),
         ("single gym.make vs CartPole gym.make",
          _ratio(s.get("truck gym.make"), s.get("cartpole gym.make")), 1.0),
@@ -343,7 +379,17 @@ def report(r: dict[str, Any]) -> str:
             lines.append(f"  {k:<22} {_fmt(val):>9}")
     else:
         lines.append("  (not available)")
-    lines += ["", "targets"]
+    e = r.get("eval")
+    if e:
+        lines += [
+            "",
+            f"(d) truck-env eval, fuzzy cascade, {e['cases']} random cases, episodes/s",
+            f"  fused (Rust)           {_fmt(e['fused episodes/s']):>9}",
+            f"  per step (vector)      {_fmt(e['vector episodes/s']):>9}",
+            f"  fused/per-step {_ratio(e['fused episodes/s'], e['vector episodes/s']):.1f}x; "
+            f"same records: {'yes' if e['same records'] else 'NO'}",
+        ]
+    lines += ["", f"targets ({m['cpu']}, batch kernel {m.get('batch_kernel', '?')})"]
     for t in r["targets"]:
         mark = "ok  " if t["met"] else "MISS"
         lines.append(f"  {mark} {t['target']:<38} {t['ratio']:>7.2f}x (needs >= {t['needed']}x)")
