@@ -310,3 +310,32 @@ def test_pickle_roundtrip_continues_identically():
     for t in range(60):
         a = random_actions(rng, 3)
         assert_same(vec.step(a), clone.step(a), f"step {t}")
+
+
+def test_same_step_final_infos_are_fresh_and_none_elsewhere():
+    """The ended sub-envs' final_obs rows and final_info arrays are new objects each step: a
+    reference kept from one step is not changed by the next ones."""
+    from gymnasium.vector import AutoresetMode
+
+    n = 64
+    env = TruckTrailerVectorEnv(n, autoreset_mode=AutoresetMode.SAME_STEP, max_episode_steps=5)
+    env.reset(seed=3)
+    kept = []
+    for t in range(12):
+        _, _, term, trunc, info = env.step(np.full((n, 1), 0.3 * ((-1) ** t)))
+        done = term | trunc
+        if not done.any():
+            continue
+        fo = info["final_obs"]
+        assert fo.dtype == object and fo.shape == (n,)
+        assert all(fo[i] is None for i in np.flatnonzero(~done))
+        assert info["final_info"]["outcome"][~done].tolist() == [None] * int((~done).sum())
+        rows = [fo[i] for i in np.flatnonzero(done)]
+        assert all(r.shape == (4,) and r.dtype == np.float32 for r in rows)
+        kept.append(([r.copy() for r in rows], rows, info["final_info"]["x"].copy(),
+                     info["final_info"]["x"]))  # fmt: skip
+    assert len(kept) >= 2
+    for copies, rows, x_copy, x in kept:
+        for c, r in zip(copies, rows, strict=True):
+            assert c.tobytes() == r.tobytes()
+        assert x_copy.tobytes() == x.tobytes()

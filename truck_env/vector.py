@@ -436,14 +436,14 @@ class TruckTrailerVectorEnv(VectorEnv):
     def _final(self, done, codes, final_obs_rows, final_state_rows, final_steps_rows) -> dict:
         n = self._c.n
         idx = np.flatnonzero(done)
-        final_obs = np.full(n, None, dtype=object)
-        for i in idx:
-            final_obs[i] = final_obs_rows[i]
+        final_obs = np.empty(n, dtype=object)  # all None (numpy fills object arrays so)
+        # One fresh (4,) row per ended sub-env, made in C (no Python loop over them).
+        final_obs[idx] = np.fromiter(final_obs_rows[idx], dtype=object, count=len(idx))
         fs = np.zeros((4, n), dtype=np.float64)
         fs[:, idx] = final_state_rows[idx].T
         steps = np.zeros(n, dtype=np.int64)
         steps[idx] = final_steps_rows[idx]
-        outcome = np.full(n, None, dtype=object)
+        outcome = np.empty(n, dtype=object)  # all None
         outcome[idx] = _OUTCOME_OBJ[codes[idx]]
         mask = done
         final_info = {
