@@ -17,6 +17,10 @@ Policies (``resolve_policies``):
   that loads the file. SB3 unpickles the zip: loading runs whatever it contains. With
   ``safe_load`` (``--safe-load``) it is read by ``safe_model.load_safe`` instead, weights
   only, nothing unpickled: the path for untrusted models.
+
+The fuzzy three (``fuzzy``, ``fuzzy-tuned``, ``flc-t``) carry their controller as
+``Policy.rust``, so the runner runs their whole episodes in Rust
+(``FLCTPolicy.run_episodes``); the others act from Python each step.
 """
 
 from __future__ import annotations
@@ -49,6 +53,10 @@ class Policy:
     source: dict[str, Any] = field(default_factory=dict)
     #: Extra env arguments the policy needs (e.g. ``flc_c``, the inner loop of setpoint mode).
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: A Rust-side controller that runs whole episodes itself (``run_episodes``, as
+    #: ``truck_env.policies.FLCTPolicy`` has): the runner then runs every step in Rust
+    #: (``backend="auto"``); ``None`` for policies that act from Python.
+    rust: Any = None
 
 
 def _fuzzy_policy(name: str, fll_t, fll_c) -> Policy:
@@ -57,9 +65,9 @@ def _fuzzy_policy(name: str, fll_t, fll_c) -> Policy:
         # The paper's whole system: FLC_T as the setpoint policy, FLC_C inside the env.
         p = FLCTPolicy(fll_t, fll_c)
         env = {} if fll_c is None else {"flc_c": p.flc_c}
-        return Policy(name, "setpoint", p, "fuzzy", source, env)
+        return Policy(name, "setpoint", p, "fuzzy", source, env, rust=p)
     p = FLCTPolicy(fll_t)
-    return Policy(name, "hitch", p, "fuzzy", source)
+    return Policy(name, "hitch", p, "fuzzy", source, rust=p)
 
 
 PLANNER_MODES = ("steer", "setpoint")
