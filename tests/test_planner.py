@@ -196,3 +196,19 @@ def test_infeasibility_proofs_are_found_rechecked_and_refused_when_wrong(tmp_pat
     assert cli.main(["certify", "--verify", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["truck-env: case 0: the infeasibility proof does not hold"]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["certify", "--suite", "paper"], "--out PATH is required"),
+        (["certify", "--suite", "paper", "--out", "x.json", "--budget", "-1"], "invalid budget"),
+        (["certify", "--suite", "paper", "--out", "no/such/dir/x.json"], "directory not found"),
+        (["certify", "--verify", "missing.json"], "label file not found"),
+    ],
+)
+def test_certify_bad_input_is_one_line_and_exit_2(args, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
