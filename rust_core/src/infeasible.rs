@@ -249,11 +249,7 @@ impl Search<'_> {
 /// A proof that no steering sequence docks from `s`, or `None` if none is found within
 /// `lim`.
 pub fn prove(cfg: &TaskConfig, s: &State, lim: Limits) -> Option<String> {
-    let mut search = Search {
-        cfg,
-        lim,
-        nodes: 0,
-    };
+    let mut search = Search { cfg, lim, nodes: 0 };
     let mut out = String::new();
     search
         .prove(&start_box(s), full_range(), lim.depth, &mut out)
@@ -298,10 +294,7 @@ mod tests {
         let s = State::from_degrees(-20.0, 80.0, 170.0, 60.0);
         for model in [Model::Paper, Model::Kinematic] {
             let cfg = TaskConfig { model, ..cfg };
-            let th = I {
-                lo: -0.3,
-                hi: 0.1,
-            };
+            let th = I { lo: -0.3, hi: 0.1 };
             let b = step_box(&cfg, &start_box(&s), th);
             for k in 0..=20 {
                 let t = th.lo + (th.hi - th.lo) * k as f64 / 20.0;
