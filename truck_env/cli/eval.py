@@ -15,7 +15,7 @@ from truck_env.evaluation.html import check_html_path, write_html
 from truck_env.evaluation.plots import plot_report, record_videos
 from truck_env.evaluation.policy import SB3_ALGOS, resolve_policies
 from truck_env.evaluation.report import format_markdown, format_table, public_report
-from truck_env.evaluation.runner import evaluate
+from truck_env.evaluation.runner import BACKENDS, evaluate
 from truck_env.evaluation.safe_model import ACTIVATIONS, parse_net_arch
 from truck_env.evaluation.suites import SUITES, load_suite_file, make_suite
 
@@ -146,9 +146,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="with --baseline: also fail on any drop larger than D (a fraction in [0, 1])",
     )
     b.add_argument("--write-baseline", metavar="PATH", help="store this run's report as a baseline")
-    o.add_argument(
-        "--backend", choices=("auto", "vector", "single"), default="auto", help=argparse.SUPPRESS
-    )
+    o.add_argument("--backend", choices=BACKENDS, default="auto", help=argparse.SUPPRESS)
     r = e.add_argument_group("ray (the ray extra)")
     r.add_argument("--ray", action="store_true", help="shard the suite across Ray workers")
     r.add_argument("--address", help="with --ray: join a running cluster (auto, ray://...)")

@@ -25,7 +25,7 @@ import numpy as np
 import ray
 
 from truck_env.config import make_config
-from truck_env.evaluation.runner import evaluate, run_episodes
+from truck_env.evaluation.runner import BACKENDS, evaluate, run_episodes
 from truck_env.integrations.rllib import ensure_ray
 
 __all__ = ["evaluate_distributed"]
@@ -69,8 +69,8 @@ def evaluate_distributed(
             dynamics=d, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
             max_episode_steps=max_steps,
         )  # fmt: skip
-    if backend not in ("auto", "vector", "single"):
-        raise ValueError(f"unknown backend {backend!r}: allowed auto, vector, single")
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}: allowed {', '.join(BACKENDS)}")
     ensure_ray(address)
     cases = np.ascontiguousarray(np.asarray(suite.cases, dtype=np.float64).reshape(-1, 4))
     k = shards or max(1, int(ray.cluster_resources().get("CPU", 1)))
