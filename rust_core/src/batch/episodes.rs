@@ -15,6 +15,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use super::tuner::Tuner;
 use super::{Autoreset, Batch, Outputs};
 use crate::control::{ActionMode, SetpointTracker};
 use crate::error::{Error, Result};
@@ -43,8 +44,10 @@ const ACT_CHUNK: usize = 512;
 /// Runs one episode from every case (`cases_deg` row-major `(n, 4)`, `(x, y, alpha_deg,
 /// beta_deg)`, each validated as `Batch::reset_to` does) under `cfg`, action mode `mode`
 /// and its inner loop `tracker`, `policy` mapping an observation to a normalised action.
-/// Returns the records in case order. Batches of at least `parallel_threshold` envs are
-/// stepped (and their actions computed) on rayon's threads; the results do not depend on it.
+/// Returns the records in case order. Batches of at least `parallel_threshold` envs may be
+/// stepped, and their actions computed, on rayon's threads (each auto-tuned against serial
+/// work, as `Batch` does: on a busy 2-core machine threads often lose); the results do not
+/// depend on it.
 ///
 /// Errors (typed, nothing run): no cases, a length that is not a multiple of 4, a case
 /// outside the workspace, a mode without its inner loop, a non-finite action from `policy`.
@@ -96,6 +99,7 @@ where
     };
     let mut records: Vec<Option<EpisodeRecord>> = vec![None; n];
     let mut n_live = n;
+    let mut act_tuner = Tuner::default();
 
     while n_live > 0 {
         let m = batch.len();
@@ -108,15 +112,25 @@ where
                 };
             }
         };
-        if m >= parallel_threshold && m >= 2 * ACT_CHUNK {
-            actions[..m]
-                .par_chunks_mut(ACT_CHUNK)
-                .zip(
-                    obs[..OBS_DIM * m]
-                        .par_chunks(OBS_DIM * ACT_CHUNK)
-                        .zip(live[..m].par_chunks(ACT_CHUNK)),
-                )
-                .for_each(act);
+        let threads = rayon::current_num_threads() > 1;
+        if m >= parallel_threshold && m >= 2 * ACT_CHUNK && threads {
+            // Threaded or serial as the tuner finds faster (the batch's step has its own).
+            let (par, probe) = act_tuner.choose();
+            let t0 = probe.then(std::time::Instant::now);
+            if par {
+                actions[..m]
+                    .par_chunks_mut(ACT_CHUNK)
+                    .zip(
+                        obs[..OBS_DIM * m]
+                            .par_chunks(OBS_DIM * ACT_CHUNK)
+                            .zip(live[..m].par_chunks(ACT_CHUNK)),
+                    )
+                    .for_each(act);
+            } else {
+                act((&mut actions[..m], (&obs[..OBS_DIM * m], &live[..m])));
+            }
+            let ns = t0.map_or(0, |t| t.elapsed().as_nanos() as u64);
+            act_tuner.record(par, probe, ns);
         } else {
             act((&mut actions[..m], (&obs[..OBS_DIM * m], &live[..m])));
         }
@@ -309,7 +323,8 @@ mod tests {
             x_limit: 100.0,
             jackknife: 90.0,
         };
-        let cs = cases(700);
+        // More than 2 x ACT_CHUNK envs, so that threshold 1 computes actions on threads.
+        let cs = cases(1200);
         for model in [
             crate::dynamics::Model::Paper,
             crate::dynamics::Model::Kinematic,
