@@ -574,3 +574,19 @@ def test_cli_video_without_moviepy_is_a_one_line_error(capsys, tmp_path, monkeyp
     monkeypatch.setitem(sys.modules, "moviepy", None)
     rc, _, err = run_cli(capsys, "--suite", "paper", "--video", str(tmp_path))
     assert rc == 2 and "moviepy" in err and len(err.strip().splitlines()) == 1
+
+
+def test_paper_without_matplotlib_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys):
+    # The light install (./scripts/run's venv) has no matplotlib: the PNGs need the plot extra.
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "matplotlib" else real(name)
+    )
+    assert cli.main(["paper", "--out", str(tmp_path / "png")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "truck-env: error: truck-env paper saves PNGs with matplotlib: pip install "
+        "'truck-env[plot]' (or --no-plot to print only)"
+    )
+    assert not (tmp_path / "png").exists()

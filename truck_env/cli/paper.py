@@ -4,12 +4,18 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 from pathlib import Path
 
 from truck_env.tools.paper import plot_case, run_paper
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.no_plot and importlib.util.find_spec("matplotlib") is None:
+        raise ValueError(
+            "truck-env paper saves PNGs with matplotlib: pip install 'truck-env[plot]' "
+            "(or --no-plot to print only)"
+        )
     results = run_paper(args.dynamics, args.fll_t, args.fll_c)
     out_dir = Path(args.out)
     if not args.no_plot:
