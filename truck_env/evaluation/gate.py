@@ -27,13 +27,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
+from truck_env.evaluation.files import atomic_write
 from truck_env.evaluation.report import SCHEMA, format_markdown
 from truck_env.evaluation.stats import OUTCOMES, compare
 
@@ -55,23 +55,11 @@ def write_text_atomic(path: str | os.PathLike, text: str, flag: str) -> None:
     a ``ValueError`` naming ``flag`` and the path."""
     p = Path(path)
     check_output_path(p, flag)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
+        with atomic_write(p) as f:
             f.write(text)
-        os.replace(tmp, p)
     except OSError as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
         raise ValueError(f"{flag}: cannot write {p}: {e.strerror or e}") from None
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def check_output_path(path: str | os.PathLike, flag: str) -> None:

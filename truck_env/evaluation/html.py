@@ -22,7 +22,6 @@ from __future__ import annotations
 import base64
 import io
 import os
-import tempfile
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -30,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from truck_env.evaluation.files import atomic_write
 from truck_env.evaluation.plots import OUTCOME_COLOURS, outcome_map_figure, trajectory_figure
 from truck_env.evaluation.policy import Policy
 from truck_env.evaluation.report import _HEAD, _header, _rows, machine
@@ -226,13 +226,6 @@ def write_html(
     directory, then ``os.replace``): a failure leaves no half-written file."""
     out = check_html_path(path)
     text = render_html(report, policies, gallery_cap=gallery_cap)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.absolute().parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(out) as f:
+        f.write(text)
     return out

@@ -28,7 +28,6 @@ import io
 import json
 import os
 import re
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -37,6 +36,7 @@ import numpy as np
 
 from truck_env.config import ACTION_MODES
 from truck_env.env import TruckTrailerEnv
+from truck_env.evaluation.files import atomic_write
 from truck_env.evaluation.policy import Policy, load_sb3_model
 
 FORMAT = "truck-env/safe-model/1"
@@ -360,16 +360,7 @@ def export_safe(
     got = rebuilt.predict(obs, deterministic=True)[0]
     if not np.array_equal(want, got):
         raise ValueError(f"{src}: the rebuilt policy acts differently; cannot export it safely")
-    fd, tmp = tempfile.mkstemp(dir=dst.parent, prefix=f".{dst.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("manifest.json", json.dumps(manifest, indent=1) + "\n")
-            z.writestr("policy.pth", raw)
-        os.replace(tmp, dst)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with atomic_write(dst, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("manifest.json", json.dumps(manifest, indent=1) + "\n")
+        z.writestr("policy.pth", raw)
     return manifest
