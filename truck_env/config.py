@@ -7,6 +7,7 @@ The numbers the Rust core also knows (its defaults, limits and names) are read f
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
@@ -238,3 +239,13 @@ def _floats(values: Any) -> list[Any]:
                 raise ValueError(f"{name} must be a number, got {v!r}") from None
         out.append(v)
     return out + vals[len(out) :]
+
+
+def spec_with_limit(spec: Any, limit: int) -> Any:
+    """``spec`` (a Gymnasium ``EnvSpec`` or None) with ``max_episode_steps`` the step limit in
+    force: a copy when it says otherwise, so the envs' ``spec`` never lies about the limit."""
+    if spec is None or spec.max_episode_steps == limit:
+        return spec
+    spec = copy.copy(spec)
+    spec.max_episode_steps = limit
+    return spec

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import sys
 from collections.abc import Mapping
 from typing import Any
@@ -21,6 +20,7 @@ from truck_env.config import (
     as_action,
     config_from,
     parse_state,
+    spec_with_limit,
     state_info,
     task_kwargs,
 )
@@ -210,12 +210,8 @@ class TruckTrailerEnv(gym.Env):
     @property
     def spec(self):
         """The ``EnvSpec`` that ``gymnasium.make`` set, its ``max_episode_steps`` the limit in
-        force when ``make`` left it unset (``max_episode_steps=-1``)."""
-        spec = self._spec
-        if spec is not None and spec.max_episode_steps is None:
-            spec = copy.copy(spec)
-            spec.max_episode_steps = self.config.max_episode_steps
-        return spec
+        force (``make`` leaves it unset on the env itself)."""
+        return spec_with_limit(self._spec, self.config.max_episode_steps)
 
     @spec.setter
     def spec(self, value) -> None:

@@ -11,7 +11,6 @@ and, for large N, splits the work across threads. See ``docs/architecture.md``.
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -30,6 +29,7 @@ from truck_env.config import (
     _choice,
     config_from,
     parse_state,
+    spec_with_limit,
     task_kwargs,
 )
 
@@ -365,11 +365,7 @@ class TruckTrailerVectorEnv(VectorEnv):
     def spec(self):
         """The ``EnvSpec`` that ``gymnasium.make_vec`` set, its ``max_episode_steps`` this env's
         own step limit (``make_vec`` leaves the registered 1000 there whatever the limit)."""
-        spec = self._spec
-        if spec is not None and spec.max_episode_steps != self.config.max_episode_steps:
-            spec = copy.copy(spec)
-            spec.max_episode_steps = self.config.max_episode_steps
-        return spec
+        return spec_with_limit(self._spec, self.config.max_episode_steps)
 
     @spec.setter
     def spec(self, value) -> None:
