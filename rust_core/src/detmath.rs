@@ -161,6 +161,42 @@ pub fn asin(x: f64) -> f64 {
     }
 }
 
+// fdlibm __ieee754_log (musl's log.c).
+const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
+const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+const LG1: f64 = 6.666_666_666_666_735_130_00e-01;
+const LG2: f64 = 3.999_999_999_940_941_908_00e-01;
+const LG3: f64 = 2.857_142_874_366_239_149_00e-01;
+const LG4: f64 = 2.222_219_843_214_978_396_00e-01;
+const LG5: f64 = 1.818_357_216_161_805_012_00e-01;
+const LG6: f64 = 1.531_383_769_920_937_332_00e-01;
+const LG7: f64 = 1.479_819_860_511_658_591_00e-01;
+
+/// `ln x`, within 1 ulp, for positive normal `x` (fdlibm's algorithm in plain arithmetic,
+/// so the same bits on every CPU; the observation noise's Box-Muller uses it). Zero,
+/// subnormals, negative numbers, infinities and NaN are outside its domain: the result is
+/// then unspecified (but never undefined behaviour).
+#[inline]
+pub fn ln(x: f64) -> f64 {
+    let bits = x.to_bits();
+    let mut hx = (bits >> 32) as u32;
+    // Reduce x into [sqrt(2)/2, sqrt(2)]: x = 2^k (1 + f).
+    hx = hx.wrapping_add(0x3ff0_0000 - 0x3fe6_a09e);
+    let k = (hx >> 20) as i32 - 0x3ff;
+    hx = (hx & 0x000f_ffff) + 0x3fe6_a09e;
+    let m = f64::from_bits(((hx as u64) << 32) | (bits & 0xffff_ffff));
+    let f = m - 1.0;
+    let hfsq = 0.5 * f * f;
+    let s = f / (2.0 + f);
+    let z = s * s;
+    let w = z * z;
+    let t1 = w * (LG2 + w * (LG4 + w * LG6));
+    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
+    let r = t2 + t1;
+    let dk = k as f64;
+    s * (hfsq + r) + dk * LN2_LO - hfsq + f + dk * LN2_HI
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -311,5 +347,23 @@ mod tests {
         for x in [next_up(1.0), -2.0, f64::NAN, f64::INFINITY] {
             assert!(asin(x).is_nan(), "{x}");
         }
+    }
+
+    #[test]
+    fn ln_is_within_one_ulp_of_std() {
+        for x in points(100_000, 1e-16, 1.0, 3)
+            .chain(points(10_000, 1.0, 1e6, 4))
+            .chain([
+                1.0,
+                0.5,
+                2.0,
+                f64::MIN_POSITIVE,
+                1.0 / (1u64 << 53) as f64,
+                0.7071067811865476,
+            ])
+        {
+            assert!(ulps(ln(x), x.ln()) <= 1, "{x}: {} vs {}", ln(x), x.ln());
+        }
+        assert_eq!(ln(1.0), 0.0);
     }
 }

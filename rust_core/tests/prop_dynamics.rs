@@ -303,7 +303,7 @@ fn snapshot_restore_continues_identically() {
             b.seed(other_seed);
             b.set_record_path(true);
             b.reset_random();
-            b.restore(&snap);
+            b.restore(&snap).unwrap();
             prop_assert_eq!(b.snapshot(), snap);
             prop_assert_eq!(b.path(), a.path());
             for i in 0..200 {

@@ -63,6 +63,38 @@ pub fn run_episodes<P>(
 where
     P: Fn(&[f32; OBS_DIM]) -> f64 + Sync,
 {
+    run_episodes_seeded(
+        cfg,
+        mode,
+        tracker,
+        policy,
+        cases_deg,
+        None,
+        record_paths,
+        parallel_threshold,
+    )
+}
+
+/// [`run_episodes`] with case `i`'s env seeded with `seeds[i]` (as `Batch::seed`) before its
+/// reset: what the options' generators draw (observation noise, a randomised rig) then
+/// depends only on the case's seed, never on the batch, its order or its threads. `None`:
+/// every env seeded with 0, as `Batch::new` leaves them.
+///
+/// Errors as `run_episodes`, and `seeds` of another length than the cases.
+#[allow(clippy::too_many_arguments)]
+pub fn run_episodes_seeded<P>(
+    cfg: TaskConfig,
+    mode: ActionMode,
+    tracker: Option<Arc<dyn SetpointTracker>>,
+    policy: P,
+    cases_deg: &[f64],
+    seeds: Option<&[u64]>,
+    record_paths: bool,
+    parallel_threshold: usize,
+) -> Result<Vec<EpisodeRecord>>
+where
+    P: Fn(&[f32; OBS_DIM]) -> f64 + Sync,
+{
     if cases_deg.len() % 4 != 0 {
         return Err(Error::InvalidParam {
             field: "cases",
@@ -73,6 +105,9 @@ where
     let n = cases_deg.len() / 4;
     let mut batch = Batch::new(cfg, n, mode, Autoreset::NextStep, tracker)?;
     batch.set_parallel_threshold(parallel_threshold);
+    if let Some(seeds) = seeds {
+        batch.seed(seeds)?;
+    }
     batch.reset_to(cases_deg)?;
 
     let mut obs = vec![0.0f32; OBS_DIM * n];
@@ -407,5 +442,62 @@ mod tests {
             usize::MAX,
         );
         assert!(matches!(nan, Err(Error::NonFiniteAction(_))));
+    }
+
+    #[test]
+    fn fused_with_options_is_per_case_deterministic() {
+        let p = FuzzyObsPolicy {
+            flc_t: FlcT::default(),
+            flc_c: Default::default(),
+            x_limit: 100.0,
+            jackknife: 90.0,
+        };
+        let cs = cases(40);
+        let seeds: Vec<u64> = (0..40).map(|i| 77 + i).collect();
+        let cfg = TaskConfig {
+            max_steps: 300,
+            obs_noise: [1.0, 1.0, 2.0, 2.0],
+            steer_rate_deg: Some(5.0),
+            params: crate::dynamics::Params {
+                trailer_length: 6.0,
+                ..Default::default()
+            },
+            ..TaskConfig::default()
+        };
+        let mode = ActionMode::Setpoint;
+        let run = |cases: &[f64], seeds: &[u64], threshold| {
+            run_episodes_seeded(
+                cfg,
+                mode,
+                tracker_for(mode, None).unwrap(),
+                |o: &[f32; 4]| p.act(o, PolicyOutput::Beta) as f64,
+                cases,
+                Some(seeds),
+                true,
+                threshold,
+            )
+            .unwrap()
+        };
+        let all = run(&cs, &seeds, usize::MAX);
+        assert_eq!(all, run(&cs, &seeds, 1));
+        // Each case alone, with its own seed, gives its record in the whole batch.
+        for i in [0, 7, 39] {
+            let one = run(&cs[4 * i..4 * i + 4], &seeds[i..i + 1], usize::MAX);
+            assert_eq!(one[0], all[i]);
+        }
+        // The noise matters: other seeds, other records for some case.
+        let other: Vec<u64> = seeds.iter().map(|s| s + 1000).collect();
+        assert_ne!(run(&cs, &other, usize::MAX), all);
+        assert!(run_episodes_seeded(
+            cfg,
+            mode,
+            tracker_for(mode, None).unwrap(),
+            |_: &[f32; 4]| 0.0,
+            &cs,
+            Some(&seeds[..3]),
+            false,
+            usize::MAX,
+        )
+        .is_err());
     }
 }

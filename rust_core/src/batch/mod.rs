@@ -22,6 +22,13 @@
 //! Above [`Batch::parallel_threshold`] envs (default [`PARALLEL_THRESHOLD`]) the work is split
 //! across rayon's threads; every env is independent, so results do not depend on the split.
 //!
+//! With any of the options of [`crate::task::Extras`] on (a randomised rig, observation noise,
+//! a steering rate limit: [`TaskConfig::has_options`]), each env also carries its
+//! [`Extras`] and the batch steps every env with the scalar code of [`Episode::step`]
+//! (`Extras::advance`, one env after the other, no vectorised pass and no threads), so env `i`
+//! is still a single `Episode` seeded alike, bit for bit; without options nothing of this is
+//! allocated or run.
+//!
 //! Modules: `kernel` steps the envs (a block of 64 at a time, the dynamics vectorised), `tuner`
 //! picks threaded or serial stepping for large batches, `episodes` runs whole episodes of a
 //! Rust-side policy over a batch ([`run_episodes`]); this one holds [`Batch`] itself.
@@ -35,11 +42,14 @@ use std::sync::Arc;
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 
-use crate::control::{check_tracker, ActionMode, SetpointTracker};
-use crate::dynamics::State;
+use crate::control::{check_tracker, ActionMode, SetpointTracker, MAX_ANGLE_DEG};
+use crate::dynamics::{Params, State};
 use crate::error::{Error, Result};
-use crate::task::{action_to_deg, observe, potential, sample_state, Outcome, TaskConfig, OBS_DIM};
-pub use episodes::{run_episodes, EpisodeRecord};
+use crate::task::{
+    action_to_deg, observe, potential, sample_state, terminal_bonus, Extras, ExtrasSnapshot,
+    Outcome, ResetRange, TaskConfig, OBS_DIM,
+};
+pub use episodes::{run_episodes, run_episodes_seeded, EpisodeRecord};
 pub use kernel::kernel_isa;
 use kernel::{Lanes, Shared};
 use tuner::Tuner;
@@ -114,6 +124,8 @@ pub struct BatchSnapshot {
     pub started: bool,
     pub rng_seeds: Vec<[u8; 32]>,
     pub rng_word_pos: Vec<u128>,
+    /// Per env, the options' state (empty when no option is on).
+    pub extras: Vec<ExtrasSnapshot>,
 }
 
 /// N rigs under one configuration and action mode, each with its own reset RNG.
@@ -132,6 +144,8 @@ pub struct Batch {
     steps: Vec<u32>,
     outcome: Vec<Outcome>,
     rng: Vec<ChaCha8Rng>,
+    /// Per env when `cfg.has_options()`, else empty.
+    extras: Vec<Extras>,
     started: bool,
     parallel_threshold: usize,
     autotune: bool,
@@ -195,6 +209,11 @@ impl Batch {
             steps: vec![0; n],
             outcome: vec![Outcome::Running; n],
             rng: vec![ChaCha8Rng::seed_from_u64(0); n],
+            extras: if cfg.has_options() {
+                vec![Extras::new(&cfg, 0); n]
+            } else {
+                Vec::new()
+            },
             started: false,
             parallel_threshold: PARALLEL_THRESHOLD,
             autotune: true,
@@ -234,6 +253,15 @@ impl Batch {
     pub fn outcomes(&self) -> &[Outcome] {
         &self.outcome
     }
+    /// Env `i`'s rig in its current episode (the configuration's unless randomised).
+    pub fn params(&self, i: usize) -> Params {
+        self.extras.get(i).map_or(self.cfg.params, |e| e.params)
+    }
+    /// Env `i`'s steering angle applied in its last step (0 after a reset), when an option
+    /// is on (`None` otherwise: it is not kept).
+    pub fn last_theta_deg(&self, i: usize) -> Option<f64> {
+        self.extras.get(i).map(|e| e.theta_deg)
+    }
 
     /// Batches of at least `n` envs are stepped on several threads (`usize::MAX`: never).
     pub fn set_parallel_threshold(&mut self, n: usize) {
@@ -256,15 +284,18 @@ impl Batch {
     /// Reseeds env `i`'s reset RNG with `seeds[i]`, exactly as `Episode::seed`.
     pub fn seed(&mut self, seeds: &[u64]) -> Result<()> {
         check_len("seeds", seeds.len(), self.len())?;
-        for (r, &s) in self.rng.iter_mut().zip(seeds) {
-            *r = ChaCha8Rng::seed_from_u64(s);
+        for (i, &s) in seeds.iter().enumerate() {
+            self.seed_one(i, s);
         }
         Ok(())
     }
 
-    /// Reseeds one env's reset RNG.
+    /// Reseeds one env's reset RNG (and its options' generators).
     pub fn seed_one(&mut self, i: usize, seed: u64) {
         self.rng[i] = ChaCha8Rng::seed_from_u64(seed);
+        if let Some(e) = self.extras.get_mut(i) {
+            e.seed(seed);
+        }
     }
 
     fn begin(&mut self, i: usize, s: State) {
@@ -275,15 +306,32 @@ impl Batch {
         self.phi[i] = potential(&s);
         self.steps[i] = 0;
         self.outcome[i] = Outcome::Running;
+        if let Some(e) = self.extras.get_mut(i) {
+            e.begin(&self.cfg, &s);
+        }
     }
 
     /// Starts a new episode in every env, drawn from each env's RNG (as `Episode::reset_random`).
     pub fn reset_random(&mut self) {
+        let range = self.cfg.reset;
+        self.reset_random_from(&range);
+    }
+
+    fn reset_random_from(&mut self, range: &ResetRange) {
         for i in 0..self.len() {
-            let s = sample_state(&mut self.rng[i], &self.cfg.reset);
+            let s = sample_state(&mut self.rng[i], range);
             self.begin(i, s);
         }
         self.started = true;
+    }
+
+    /// Starts a new episode in every env drawn from `range` instead of the configured box
+    /// (for these episodes only: autoresets draw from the configured one), as
+    /// `Episode::reset_random_in`; validated first, nothing changes on error.
+    pub fn reset_random_in(&mut self, range: &ResetRange) -> Result<()> {
+        self.cfg.validate_start(range)?;
+        self.reset_random_from(range);
+        Ok(())
     }
 
     /// Starts every env from an exact state: `states_deg` is row-major `(N, 4)`,
@@ -312,8 +360,11 @@ impl Batch {
         let n = self.len();
         check_len("obs", obs.len(), OBS_DIM * n)?;
         for i in 0..n {
-            obs[i * OBS_DIM..(i + 1) * OBS_DIM]
-                .copy_from_slice(&observe(&self.cfg, &self.state(i)));
+            let o = match self.extras.get(i) {
+                Some(e) => e.obs,
+                None => observe(&self.cfg, &self.state(i)),
+            };
+            obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&o);
         }
         if let Some(sd) = state_deg {
             check_len("state", sd.len(), 4 * n)?;
@@ -367,6 +418,10 @@ impl Batch {
                 action_to_deg(a)?;
             }
         }
+        if !self.extras.is_empty() {
+            self.step_scalar(actions, out);
+            return Ok(());
+        }
         let shared = Shared {
             cfg: &self.cfg,
             mode: self.mode,
@@ -391,6 +446,75 @@ impl Batch {
         Ok(())
     }
 
+    /// The step with options on (validated by `step`): every env exactly as `Episode::step`
+    /// and `Episode::reset_random` (with the autoreset), one after the other.
+    fn step_scalar(&mut self, actions: &[f64], out: Outputs<'_>) {
+        let cfg = self.cfg;
+        let tracker = self.tracker.as_deref();
+        let next_step = self.autoreset == Autoreset::NextStep;
+        let mut out = out;
+        for j in 0..self.len() {
+            let before = self.state(j);
+            let ex = &mut self.extras[j];
+            let (state, reward, code) = if next_step && self.outcome[j].is_done() {
+                let s = sample_state(&mut self.rng[j], &cfg.reset);
+                ex.begin(&cfg, &s);
+                self.steps[j] = 0;
+                self.outcome[j] = Outcome::Running;
+                self.phi[j] = potential(&s);
+                (s, 0.0, Outcome::Running)
+            } else {
+                let action_deg = actions[j].clamp(-1.0, 1.0) * MAX_ANGLE_DEG;
+                let (next, mut outcome, _) =
+                    ex.advance(&cfg, self.mode, tracker, &before, action_deg);
+                let steps = self.steps[j] + 1;
+                if outcome == Outcome::Running && steps >= cfg.max_steps {
+                    outcome = Outcome::Truncated;
+                }
+                let phi = potential(&next);
+                let reward = phi - self.phi[j] + terminal_bonus(outcome);
+                let obs = ex.observe_store(&cfg, &next);
+                if !next_step && outcome.is_done() {
+                    if let Some(fo) = out.final_obs.as_deref_mut() {
+                        fo[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&obs);
+                    }
+                    if let Some(fs) = out.final_state_deg.as_deref_mut() {
+                        fs[j * 4..j * 4 + 4].copy_from_slice(&next.to_degrees());
+                    }
+                    if let Some(fsn) = out.final_steps.as_deref_mut() {
+                        fsn[j] = steps as i64;
+                    }
+                    let s = sample_state(&mut self.rng[j], &cfg.reset);
+                    ex.begin(&cfg, &s);
+                    self.steps[j] = 0;
+                    self.outcome[j] = Outcome::Running;
+                    self.phi[j] = potential(&s);
+                    (s, reward, outcome)
+                } else {
+                    self.steps[j] = steps;
+                    self.outcome[j] = outcome;
+                    self.phi[j] = phi;
+                    (next, reward, outcome)
+                }
+            };
+            self.x[j] = state.x;
+            self.y[j] = state.y;
+            self.alpha[j] = state.alpha;
+            self.beta[j] = state.beta;
+            out.obs[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&self.extras[j].obs);
+            out.rewards[j] = reward;
+            out.terminated[j] = code.is_terminal();
+            out.truncated[j] = code == Outcome::Truncated;
+            out.outcomes[j] = code as u8;
+            if let Some(sd) = out.state_deg.as_deref_mut() {
+                sd[j * 4..j * 4 + 4].copy_from_slice(&state.to_degrees());
+            }
+            if let Some(st) = out.steps.as_deref_mut() {
+                st[j] = self.steps[j] as i64;
+            }
+        }
+    }
+
     /// Keeps only the envs `i` with `keep[i]`, in order (their states, steps, outcomes and
     /// RNGs move with them, bit for bit); `keep` must have one entry per env and keep at
     /// least one.
@@ -408,6 +532,9 @@ impl Batch {
         filter(&mut self.steps, keep);
         filter(&mut self.outcome, keep);
         filter(&mut self.rng, keep);
+        if !self.extras.is_empty() {
+            filter(&mut self.extras, keep);
+        }
     }
 
     pub fn snapshot(&self) -> BatchSnapshot {
@@ -418,6 +545,7 @@ impl Batch {
             started: self.started,
             rng_seeds: self.rng.iter().map(|r| r.get_seed()).collect(),
             rng_word_pos: self.rng.iter().map(|r| r.get_word_pos()).collect(),
+            extras: self.extras.iter().map(Extras::snapshot).collect(),
         }
     }
 
@@ -428,15 +556,21 @@ impl Batch {
             && snap.steps.len() == n
             && snap.outcomes.len() == n
             && snap.rng_seeds.len() == n
-            && snap.rng_word_pos.len() == n;
+            && snap.rng_word_pos.len() == n
+            && snap.extras.len() == self.extras.len();
         if !ok {
             return Err(Error::Restore(format!(
-                "the snapshot is not of a batch of {n} envs"
+                "the snapshot is not of a batch of {n} envs with these options"
             )));
         }
         if !snap.states.iter().all(State::is_finite) {
             return Err(Error::Restore("a state is not finite".into()));
         }
+        let mut extras = self.extras.clone();
+        for (i, (e, es)) in extras.iter_mut().zip(&snap.extras).enumerate() {
+            e.restore(es, snap.rng_seeds[i])?;
+        }
+        self.extras = extras;
         for (i, s) in snap.states.iter().enumerate() {
             self.x[i] = s.x;
             self.y[i] = s.y;
@@ -532,7 +666,103 @@ mod tests {
     }
 
     fn obs_of(e: &Episode) -> [f32; 4] {
-        observe(e.config(), e.state())
+        e.obs()
+    }
+
+    /// Configurations with every option on, alone and together.
+    fn option_cfgs() -> Vec<TaskConfig> {
+        let r = crate::task::Randomize {
+            v: Some((0.8, 1.2)),
+            cab_length: Some((1.5, 2.5)),
+            trailer_length: Some((6.0, 10.0)),
+        };
+        vec![
+            TaskConfig {
+                randomize: r,
+                ..cfg()
+            },
+            TaskConfig {
+                obs_noise: [2.0, 0.0, 3.0, 1.5],
+                ..cfg()
+            },
+            TaskConfig {
+                steer_rate_deg: Some(4.0),
+                ..cfg()
+            },
+            TaskConfig {
+                randomize: r,
+                obs_noise: [1.0; 4],
+                steer_rate_deg: Some(2.5),
+                model: Model::Kinematic,
+                reset: crate::task::ResetRange::HARD,
+                ..cfg()
+            },
+        ]
+    }
+
+    #[test]
+    fn batch_with_options_equals_episodes() {
+        for c in option_cfgs() {
+            assert!(c.has_options());
+            for auto in [Autoreset::NextStep, Autoreset::SameStep] {
+                for mode in [ActionMode::Steer, ActionMode::Hitch, ActionMode::Setpoint] {
+                    check_against_episodes_with(c, mode, auto, 12, 300);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn options_snapshot_retain_and_start_boxes() {
+        let c = option_cfgs()[3];
+        let mut b = Batch::new(c, 5, ActionMode::Steer, Autoreset::SameStep, None).unwrap();
+        b.seed(&[1, 2, 3, 4, 5]).unwrap();
+        b.reset_random();
+        let mut buf = Buf::new(5);
+        for t in 0..40 {
+            let acts: Vec<f64> = (0..5).map(|i| action(t, i)).collect();
+            b.step(&acts, buf.out()).unwrap();
+        }
+        let snap = b.snapshot();
+        assert_eq!(snap.extras.len(), 5);
+        let mut c2 = Batch::new(c, 5, ActionMode::Steer, Autoreset::SameStep, None).unwrap();
+        c2.restore(&snap).unwrap();
+        let mut buf2 = Buf::new(5);
+        for t in 0..80 {
+            let acts: Vec<f64> = (0..5).map(|i| action(t, i)).collect();
+            b.step(&acts, buf.out()).unwrap();
+            c2.step(&acts, buf2.out()).unwrap();
+            assert_eq!(buf.obs, buf2.obs);
+            assert_eq!(buf.rew, buf2.rew);
+        }
+        // A snapshot of a batch without options does not fit one with them.
+        let plain = Batch::new(cfg(), 5, ActionMode::Steer, Autoreset::SameStep, None).unwrap();
+        assert!(c2.restore(&plain.snapshot()).is_err());
+        // Retain keeps each env's options' state with it.
+        let mut d = b.clone();
+        d.retain(&[false, true, false, true, true]);
+        assert_eq!(d.params(0), b.params(1));
+        assert_eq!(d.params(2), b.params(4));
+        // A start box for one reset, validated.
+        let tiny = crate::task::ResetRange {
+            x: (1.0, 2.0),
+            y: (50.0, 51.0),
+            alpha_deg: (0.0, 1.0),
+            beta_deg: (-1.0, 0.0),
+        };
+        b.reset_random_in(&tiny).unwrap();
+        for i in 0..5 {
+            let [x, y, _, _] = b.state(i).to_degrees();
+            assert!((1.0..=2.0).contains(&x) && (50.0..=51.0).contains(&y));
+        }
+        let bad = crate::task::ResetRange {
+            x: (-200.0, 0.0),
+            ..tiny
+        };
+        let before = b.snapshot();
+        let e = b.reset_random_in(&bad).unwrap_err().to_string();
+        assert!(e.contains("start x"), "{e}");
+        assert_eq!(b.snapshot(), before);
     }
 
     /// Env i of a batch against a single Episode seeded alike, reset whenever it ends.

@@ -13,6 +13,7 @@ use pyo3::types::{PyBytes, PyTuple};
 
 use super::config::PyTaskConfig;
 use super::convert::{not_contiguous, py_shape, rw1, rw2, to_py};
+use super::episode::{extras_from, extras_tuple, start_box, ExtrasTuple, StartBox};
 use crate::batch::{Autoreset, Batch, BatchSnapshot, Outputs};
 use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::State;
@@ -149,22 +150,31 @@ impl PyBatch {
     }
 
     /// Starts a new episode in every env: from `states` (shape (N, 4), degrees) if given, else
-    /// drawn from each env's RNG. Writes the observations (and optionally the states in
-    /// degrees and the step counts) into the given arrays.
-    #[pyo3(signature = (obs, state = None, steps = None, *, states = None))]
+    /// drawn from each env's RNG, from the box `start` (`(x, y, alpha, beta)` of `(lo, hi)`,
+    /// for these episodes only) if given, else from the configured box. Writes the
+    /// observations (and optionally the states in degrees and the step counts) into the given
+    /// arrays.
+    #[pyo3(signature = (obs, state = None, steps = None, *, states = None, start = None))]
     fn reset(
         &mut self,
         obs: PyReadwriteArray2<'_, f32>,
         mut state: Option<PyReadwriteArray2<'_, f64>>,
         mut steps: Option<PyReadwriteArray1<'_, i64>>,
         states: Option<PyReadonlyArray2<'_, f64>>,
+        start: Option<StartBox>,
     ) -> PyResult<()> {
-        match states {
-            Some(s) => {
+        match (states, start) {
+            (Some(_), Some(_)) => {
+                return Err(PyValueError::new_err(
+                    "reset takes states or a start box, not both",
+                ))
+            }
+            (Some(s), None) => {
                 let s = s.as_slice().map_err(|_| not_contiguous("states"))?;
                 self.batch.reset_to(s).map_err(to_py)?;
             }
-            None => self.batch.reset_random(),
+            (None, Some(b)) => self.batch.reset_random_in(&start_box(b)).map_err(to_py)?,
+            (None, None) => self.batch.reset_random(),
         }
         let mut o = Some(obs);
         let o = rw2("obs", &mut o)?.expect("given");
@@ -388,7 +398,21 @@ impl PyBatch {
         PyArray2::from_owned_array(py, a)
     }
 
-    /// Writes the observations (N, 4) of the current states into `obs`.
+    /// Each env's rig in its current episode, shape (N, 3): `(v, cab_length,
+    /// trailer_length)` (drawn at its reset when the config randomises it).
+    fn params<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let n = self.batch.len();
+        let mut a = numpy::ndarray::Array2::<f64>::zeros((n, 3));
+        for (i, mut row) in a.rows_mut().into_iter().enumerate() {
+            let p = self.batch.params(i);
+            row[0] = p.v;
+            row[1] = p.cab_length;
+            row[2] = p.trailer_length;
+        }
+        PyArray2::from_owned_array(py, a)
+    }
+
+    /// Writes the last observations (N, 4) into `obs` (noisy with the config's `obs_noise`).
     fn observe(&self, mut obs: PyReadwriteArray2<'_, f32>) -> PyResult<()> {
         if obs.shape()[1] != OBS_DIM {
             return Err(PyValueError::new_err("obs must have shape (num_envs, 4)"));
@@ -421,6 +445,7 @@ impl PyBatch {
         bool,
         Bound<'py, PyBytes>,
         Vec<u128>,
+        Vec<ExtrasTuple>,
     ) {
         let s = self.batch.snapshot();
         let seeds: Vec<u8> = s.rng_seeds.iter().flatten().copied().collect();
@@ -434,6 +459,7 @@ impl PyBatch {
             s.started,
             PyBytes::new(py, &seeds),
             s.rng_word_pos,
+            s.extras.iter().map(extras_tuple).collect(),
         )
     }
 
@@ -447,9 +473,10 @@ impl PyBatch {
             bool,
             Vec<u8>,
             Vec<u128>,
+            Vec<ExtrasTuple>,
         ),
     ) -> PyResult<()> {
-        let (states, steps, codes, started, seeds, word_pos) = snap;
+        let (states, steps, codes, started, seeds, word_pos, extras) = snap;
         let outcomes = codes
             .iter()
             .map(|&c| {
@@ -477,6 +504,7 @@ impl PyBatch {
                 started,
                 rng_seeds,
                 rng_word_pos: word_pos,
+                extras: extras.into_iter().map(extras_from).collect(),
             })
             .map_err(to_py)
     }

@@ -5,7 +5,7 @@ use pyo3::prelude::*;
 
 use super::convert::to_py;
 use crate::dynamics::{Model, Params};
-use crate::task::{ResetRange, TaskConfig, Tolerance};
+use crate::task::{Randomize, ResetRange, TaskConfig, Tolerance};
 
 /// Task configuration as the Python layer passes it (all angles in degrees).
 #[pyclass(module = "truck_env._core", name = "TaskConfig", frozen)]
@@ -22,7 +22,9 @@ impl PyTaskConfig {
         tol_x = 3.0, tol_alpha = 10.0, max_episode_steps = 1000, y_max = 300.0,
         x_limit = 100.0, jackknife = 90.0,
         reset_x = (-80.0, 80.0), reset_y = (100.0, 200.0),
-        reset_alpha = (-60.0, 60.0), reset_beta = (-30.0, 30.0)
+        reset_alpha = (-60.0, 60.0), reset_beta = (-30.0, 30.0),
+        randomize_v = None, randomize_cab_length = None, randomize_trailer_length = None,
+        obs_noise = (0.0, 0.0, 0.0, 0.0), steer_rate = None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -40,6 +42,11 @@ impl PyTaskConfig {
         reset_y: (f64, f64),
         reset_alpha: (f64, f64),
         reset_beta: (f64, f64),
+        randomize_v: Option<(f64, f64)>,
+        randomize_cab_length: Option<(f64, f64)>,
+        randomize_trailer_length: Option<(f64, f64)>,
+        obs_noise: (f64, f64, f64, f64),
+        steer_rate: Option<f64>,
     ) -> PyResult<Self> {
         if !(1..=u32::MAX as i64).contains(&max_episode_steps) {
             return Err(PyValueError::new_err(format!(
@@ -68,6 +75,13 @@ impl PyTaskConfig {
                 alpha_deg: reset_alpha,
                 beta_deg: reset_beta,
             },
+            randomize: Randomize {
+                v: randomize_v,
+                cab_length: randomize_cab_length,
+                trailer_length: randomize_trailer_length,
+            },
+            obs_noise: [obs_noise.0, obs_noise.1, obs_noise.2, obs_noise.3],
+            steer_rate_deg: steer_rate,
         };
         cfg.validate().map_err(to_py)?;
         Ok(PyTaskConfig { cfg })
@@ -112,5 +126,39 @@ impl PyTaskConfig {
     #[getter]
     fn jackknife(&self) -> f64 {
         self.cfg.jackknife_deg
+    }
+    /// The start box: `(x, y, alpha, beta)`, each `(lo, hi)`, degrees.
+    #[getter]
+    fn start(&self) -> [(f64, f64); 4] {
+        let r = &self.cfg.reset;
+        [r.x, r.y, r.alpha_deg, r.beta_deg]
+    }
+    #[getter]
+    fn randomize_v(&self) -> Option<(f64, f64)> {
+        self.cfg.randomize.v
+    }
+    #[getter]
+    fn randomize_cab_length(&self) -> Option<(f64, f64)> {
+        self.cfg.randomize.cab_length
+    }
+    #[getter]
+    fn randomize_trailer_length(&self) -> Option<(f64, f64)> {
+        self.cfg.randomize.trailer_length
+    }
+    /// Whether any rig parameter is randomised per episode.
+    #[getter]
+    fn randomized(&self) -> bool {
+        self.cfg.randomize.is_on()
+    }
+    /// The observation noise's sigmas `(x, y, alpha, beta)`, state units.
+    #[getter]
+    fn obs_noise(&self) -> (f64, f64, f64, f64) {
+        let n = self.cfg.obs_noise;
+        (n[0], n[1], n[2], n[3])
+    }
+    /// The steering rate limit, degrees per step (None: unlimited).
+    #[getter]
+    fn steer_rate(&self) -> Option<f64> {
+        self.cfg.steer_rate_deg
     }
 }

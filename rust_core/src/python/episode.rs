@@ -7,9 +7,53 @@ use pyo3::types::PyBytes;
 use super::config::PyTaskConfig;
 use super::convert::to_py;
 use crate::control::{tracker_for, ActionMode};
+use crate::dynamics::Params;
 use crate::dynamics::State;
 use crate::error::Error;
-use crate::task::{observe, Episode, Outcome, Snapshot, OBS_DIM};
+use crate::task::{Episode, ExtrasSnapshot, Outcome, ResetRange, Snapshot, OBS_DIM};
+
+/// The options' part of a snapshot as Python holds it: `(v, cab_length, trailer_length,
+/// theta_deg, obs, noise_word_pos, params_word_pos)`.
+pub(super) type ExtrasTuple = (f64, f64, f64, f64, [f32; OBS_DIM], u128, u128);
+
+pub(super) fn extras_tuple(e: &ExtrasSnapshot) -> ExtrasTuple {
+    (
+        e.params.v,
+        e.params.cab_length,
+        e.params.trailer_length,
+        e.theta_deg,
+        e.obs,
+        e.noise_word_pos,
+        e.draw_word_pos,
+    )
+}
+
+pub(super) fn extras_from(t: ExtrasTuple) -> ExtrasSnapshot {
+    let (v, cab_length, trailer_length, theta_deg, obs, noise_word_pos, draw_word_pos) = t;
+    ExtrasSnapshot {
+        params: Params {
+            v,
+            cab_length,
+            trailer_length,
+        },
+        theta_deg,
+        obs,
+        noise_word_pos,
+        draw_word_pos,
+    }
+}
+
+/// A start box as Python passes it: `(x, y, alpha, beta)`, each `(lo, hi)`.
+pub(super) type StartBox = ((f64, f64), (f64, f64), (f64, f64), (f64, f64));
+
+pub(super) fn start_box((x, y, alpha_deg, beta_deg): StartBox) -> ResetRange {
+    ResetRange {
+        x,
+        y,
+        alpha_deg,
+        beta_deg,
+    }
+}
 
 /// One episode of one rig, stepped from Python.
 #[pyclass(module = "truck_env._core", name = "Episode")]
@@ -37,18 +81,28 @@ impl PyEpisode {
     }
 
     /// Starts an episode: from `state = (x, y, alpha_deg, beta_deg)` if given, else drawn from
-    /// the reset distribution. Returns the observation.
-    #[pyo3(signature = (state = None))]
+    /// `start` (a box `(x, y, alpha, beta)` of `(lo, hi)`, for this episode only) if given,
+    /// else from the configured start box. Returns the observation.
+    #[pyo3(signature = (state = None, start = None))]
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
         state: Option<(f64, f64, f64, f64)>,
+        start: Option<StartBox>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        match state {
-            Some((x, y, a, b)) => {
+        match (state, start) {
+            (Some(_), Some(_)) => {
+                return Err(pyo3::exceptions::PyValueError::new_err(
+                    "reset takes a state or a start box, not both",
+                ))
+            }
+            (Some((x, y, a, b)), None) => {
                 self.ep.reset_to(x, y, a, b).map_err(to_py)?;
             }
-            None => {
+            (None, Some(b)) => {
+                self.ep.reset_random_in(&start_box(b)).map_err(to_py)?;
+            }
+            (None, None) => {
                 self.ep.reset_random();
             }
         }
@@ -73,9 +127,22 @@ impl PyEpisode {
         ))
     }
 
+    /// The observation last returned (noisy with the config's `obs_noise`).
     fn obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        let o: [f32; OBS_DIM] = observe(self.ep.config(), self.ep.state());
-        PyArray1::from_slice(py, &o)
+        PyArray1::from_slice(py, &self.ep.obs())
+    }
+
+    /// The rig of the current episode: `(v, cab_length, trailer_length)` (drawn at its
+    /// reset when the config randomises it).
+    fn params(&self) -> (f64, f64, f64) {
+        let p = self.ep.params();
+        (p.v, p.cab_length, p.trailer_length)
+    }
+
+    /// The steering angle applied in the last step, degrees (0 after a reset).
+    #[getter]
+    fn last_theta(&self) -> f64 {
+        self.ep.last_theta_deg()
     }
 
     /// `(x, y, alpha_deg, beta_deg)`.
@@ -121,6 +188,7 @@ impl PyEpisode {
         Bound<'py, PyBytes>,
         u128,
         Vec<(f64, f64)>,
+        ExtrasTuple,
     ) {
         let s = self.ep.snapshot();
         (
@@ -131,6 +199,7 @@ impl PyEpisode {
             PyBytes::new(py, &s.rng_seed),
             s.rng_word_pos,
             s.path,
+            extras_tuple(&s.extras),
         )
     }
 
@@ -145,9 +214,10 @@ impl PyEpisode {
             Vec<u8>,
             u128,
             Vec<(f64, f64)>,
+            ExtrasTuple,
         ),
     ) -> PyResult<()> {
-        let ((x, y, alpha, beta), steps, code, started, seed, word_pos, path) = snap;
+        let ((x, y, alpha, beta), steps, code, started, seed, word_pos, path, extras) = snap;
         let outcome = Outcome::from_code(code)
             .ok_or_else(|| to_py(Error::Restore(format!("unknown outcome code {code}"))))?;
         let rng_seed: [u8; 32] = seed
@@ -158,15 +228,17 @@ impl PyEpisode {
         if !state.is_finite() {
             return Err(to_py(Error::Restore("the state is not finite".into())));
         }
-        self.ep.restore(&Snapshot {
-            state,
-            steps,
-            outcome,
-            started,
-            rng_seed,
-            rng_word_pos: word_pos,
-            path,
-        });
-        Ok(())
+        self.ep
+            .restore(&Snapshot {
+                state,
+                steps,
+                outcome,
+                started,
+                rng_seed,
+                rng_word_pos: word_pos,
+                path,
+                extras: extras_from(extras),
+            })
+            .map_err(to_py)
     }
 }

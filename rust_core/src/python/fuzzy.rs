@@ -9,7 +9,7 @@ use pyo3::types::{PyList, PyTuple};
 
 use super::config::PyTaskConfig;
 use super::convert::{not_contiguous, to_py};
-use crate::batch::{run_episodes, PARALLEL_THRESHOLD};
+use crate::batch::{run_episodes_seeded, PARALLEL_THRESHOLD};
 use crate::control::{
     default_flc_c, default_flc_t, tracker_for, ActionMode, FlcC, FlcT, FuzzyObsPolicy, PolicyOutput,
 };
@@ -258,10 +258,12 @@ impl PyFuzzyPolicy {
     /// runner of `truck_env.evaluation` steps it. Returns `(outcomes (n,) uint8, steps (n,)
     /// int64, final (n, 4) float64, path_length (n,) float64, paths)`, `paths` a list of
     /// `(steps + 1, 2)` arrays with `record_paths`, else None. Releases the GIL; large batches
-    /// run on threads (`parallel_threshold`, as `Batch`).
+    /// run on threads (`parallel_threshold`, as `Batch`). `seeds` (one per case): case i's env
+    /// is seeded with `seeds[i]` (as `Batch.seed`) before its reset, which fixes its
+    /// observation noise and randomised rig whatever the batch; None seeds every env with 0.
     #[pyo3(signature = (
         config, cases, action_mode, output, flc_c_fll = None, record_paths = false,
-        parallel_threshold = PARALLEL_THRESHOLD
+        parallel_threshold = PARALLEL_THRESHOLD, seeds = None
     ))]
     #[allow(clippy::too_many_arguments, clippy::type_complexity)]
     fn run_episodes<'py>(
@@ -274,6 +276,7 @@ impl PyFuzzyPolicy {
         flc_c_fll: Option<&str>,
         record_paths: bool,
         parallel_threshold: usize,
+        seeds: Option<Vec<u64>>,
     ) -> PyResult<Bound<'py, PyTuple>> {
         let output = output_of(output)?;
         let mode = ActionMode::from_name(action_mode).map_err(to_py)?;
@@ -289,12 +292,13 @@ impl PyFuzzyPolicy {
         let cfg = config.cfg;
         let recs = py
             .detach(|| {
-                run_episodes(
+                run_episodes_seeded(
                     cfg,
                     mode,
                     tracker,
                     |o: &[f32; 4]| policy.act(o, output) as f64,
                     flat,
+                    seeds.as_deref(),
                     record_paths,
                     parallel_threshold,
                 )

@@ -1,6 +1,8 @@
 //! Everything that fixes the task apart from the action mode: the workspace, the docking
-//! tolerances and the reset box, validated.
+//! tolerances, the reset box and the options (randomised rig, observation noise, steering
+//! rate limit), validated.
 
+use super::options::Randomize;
 use crate::dynamics::{wrap_angle, Model, Params, State};
 use crate::error::{Error, Result};
 
@@ -96,7 +98,16 @@ pub struct TaskConfig {
     pub jackknife_deg: f64,
     /// Step limit (1000).
     pub max_steps: u32,
+    /// The start box (the env's `start`): the reset distribution of `Episode::reset_random`.
     pub reset: ResetRange,
+    /// Per-episode uniform ranges of the rig's parameters (off by default).
+    pub randomize: Randomize,
+    /// Standard deviations of the Gaussian noise added to the observed state before its
+    /// normalisation, `(x, y, alpha_deg, beta_deg)` in state units (all 0: no noise).
+    pub obs_noise: [f64; 4],
+    /// The steering rate limit in degrees per step: the applied steering angle stays within
+    /// this of the previous step's (0 at an episode's start). `None`: unlimited.
+    pub steer_rate_deg: Option<f64>,
 }
 
 impl Default for TaskConfig {
@@ -110,6 +121,9 @@ impl Default for TaskConfig {
             jackknife_deg: 90.0,
             max_steps: 1000,
             reset: ResetRange::default(),
+            randomize: Randomize::default(),
+            obs_noise: [0.0; 4],
+            steer_rate_deg: None,
         }
     }
 }
@@ -174,19 +188,49 @@ impl TaskConfig {
                 allowed: "an integer >= 1".into(),
             });
         }
-        let r = &self.reset;
-        check_interval("reset x", r.x, -self.x_limit, self.x_limit)?;
-        check_interval("reset y", r.y, 0.0, self.y_max)?;
+        self.validate_start(&self.reset)?;
+        self.randomize.validate(&self.params)?;
+        for (field, sigma) in [
+            ("obs_noise x", self.obs_noise[0]),
+            ("obs_noise y", self.obs_noise[1]),
+            ("obs_noise alpha", self.obs_noise[2]),
+            ("obs_noise beta", self.obs_noise[3]),
+        ] {
+            check_nonneg(field, sigma, false)?;
+        }
+        if let Some(r) = self.steer_rate_deg {
+            check_nonneg("steer_rate", r, true)?;
+        }
+        Ok(())
+    }
+
+    /// Whether any option that needs per-env state beyond the state itself is on
+    /// (randomised rig, observation noise, steering rate limit).
+    pub fn has_options(&self) -> bool {
+        self.randomize.is_on() || self.has_noise() || self.steer_rate_deg.is_some()
+    }
+
+    /// Whether any observation noise sigma is positive.
+    pub fn has_noise(&self) -> bool {
+        self.obs_noise.iter().any(|&s| s > 0.0)
+    }
+
+    /// Checks a start box against this workspace: every interval finite with `lo <= hi`,
+    /// x within `+-x_limit`, y in `(0, y_max]`, alpha within 180 and beta within the
+    /// jackknife angle.
+    pub fn validate_start(&self, r: &ResetRange) -> Result<()> {
+        check_interval("start x", r.x, -self.x_limit, self.x_limit)?;
+        check_interval("start y", r.y, 0.0, self.y_max)?;
         if r.y.0 <= 0.0 {
             return Err(Error::InvalidParam {
-                field: "reset y",
+                field: "start y",
                 value: r.y.0,
                 allowed: format!("(0, {}]", self.y_max),
             });
         }
-        check_interval("reset alpha", r.alpha_deg, -180.0, 180.0)?;
+        check_interval("start alpha", r.alpha_deg, -180.0, 180.0)?;
         check_interval(
-            "reset beta",
+            "start beta",
             r.beta_deg,
             -self.jackknife_deg,
             self.jackknife_deg,

@@ -5,9 +5,13 @@ use std::sync::Arc;
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 
-use super::step::{action_to_deg, advance, sample_state};
-use super::{potential, terminal_bonus, Outcome, StepResult, TaskConfig};
-use crate::control::{check_tracker, controls, ActionMode, SetpointTracker};
+use super::step::{action_to_deg, sample_state};
+use super::{
+    potential, terminal_bonus, Extras, ExtrasSnapshot, Outcome, ResetRange, StepResult, TaskConfig,
+    OBS_DIM,
+};
+use crate::control::{check_tracker, ActionMode, SetpointTracker};
+use crate::dynamics::Params;
 use crate::dynamics::State;
 use crate::error::{Error, Result};
 
@@ -21,6 +25,9 @@ pub struct Snapshot {
     pub rng_seed: [u8; 32],
     pub rng_word_pos: u128,
     pub path: Vec<(f64, f64)>,
+    /// The options' state: the episode's rig, the last steering angle, the last
+    /// observation, the noise and parameter generators' positions.
+    pub extras: ExtrasSnapshot,
 }
 
 /// One rig under one action mode, with its own RNG for resets.
@@ -34,6 +41,7 @@ pub struct Episode {
     outcome: Outcome,
     started: bool,
     rng: ChaCha8Rng,
+    extras: Extras,
     record_path: bool,
     path: Vec<(f64, f64)>,
 }
@@ -68,6 +76,7 @@ impl Episode {
             outcome: Outcome::Running,
             started: false,
             rng: ChaCha8Rng::seed_from_u64(0),
+            extras: Extras::new(&cfg, 0),
             record_path: false,
             path: Vec::new(),
         })
@@ -91,6 +100,18 @@ impl Episode {
     pub fn path(&self) -> &[(f64, f64)] {
         &self.path
     }
+    /// The rig of the current episode (drawn at its reset when `cfg.randomize` is on).
+    pub fn params(&self) -> &Params {
+        &self.extras.params
+    }
+    /// The observation last returned (by a reset or a step; noisy with `cfg.obs_noise`).
+    pub fn obs(&self) -> [f32; OBS_DIM] {
+        self.extras.obs
+    }
+    /// The steering angle applied in the last step, degrees (0 after a reset).
+    pub fn last_theta_deg(&self) -> f64 {
+        self.extras.theta_deg
+    }
 
     /// Keep the rear's path (for rendering). Off by default: it costs an allocation per step.
     pub fn set_record_path(&mut self, on: bool) {
@@ -100,9 +121,10 @@ impl Episode {
         }
     }
 
-    /// Reseeds the reset RNG.
+    /// Reseeds the reset RNG (and, on their own streams, the noise and rig generators).
     pub fn seed(&mut self, seed: u64) {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.extras.seed(seed);
     }
 
     fn begin(&mut self, s: State) {
@@ -110,6 +132,7 @@ impl Episode {
         self.steps = 0;
         self.outcome = Outcome::Running;
         self.started = true;
+        self.extras.begin(&self.cfg, &s);
         self.path.clear();
         if self.record_path {
             self.path.push((s.x, s.y));
@@ -121,6 +144,15 @@ impl Episode {
         let s = sample_state(&mut self.rng, &self.cfg.reset);
         self.begin(s);
         s
+    }
+
+    /// Starts an episode from a state drawn from `range` instead of the configured box (for
+    /// this episode only), validated as the configured one is.
+    pub fn reset_random_in(&mut self, range: &ResetRange) -> Result<State> {
+        self.cfg.validate_start(range)?;
+        let s = sample_state(&mut self.rng, range);
+        self.begin(s);
+        Ok(s)
     }
 
     /// Starts an episode from an exact state (degrees), validated against the workspace.
@@ -141,10 +173,14 @@ impl Episode {
                 "the episode has ended: call reset() before step()",
             ));
         }
-        let (theta_deg, hitch) =
-            controls(self.mode, self.tracker.as_deref(), &self.state, action_deg);
         let before = self.state;
-        let (next, mut outcome) = advance(&self.cfg, &before, theta_deg.to_radians(), hitch);
+        let (next, mut outcome, theta_deg) = self.extras.advance(
+            &self.cfg,
+            self.mode,
+            self.tracker.as_deref(),
+            &before,
+            action_deg,
+        );
         self.steps += 1;
         if outcome == Outcome::Running && self.steps >= self.cfg.max_steps {
             outcome = Outcome::Truncated;
@@ -152,6 +188,7 @@ impl Episode {
         let reward = potential(&next) - potential(&before) + terminal_bonus(outcome);
         self.state = next;
         self.outcome = outcome;
+        self.extras.observe_store(&self.cfg, &next);
         if self.record_path {
             self.path.push((next.x, next.y));
         }
@@ -171,10 +208,15 @@ impl Episode {
             rng_seed: self.rng.get_seed(),
             rng_word_pos: self.rng.get_word_pos(),
             path: self.path.clone(),
+            extras: self.extras.snapshot(),
         }
     }
 
-    pub fn restore(&mut self, snap: &Snapshot) {
+    /// Restores a snapshot; on error (a rig or state that is not valid) nothing changes.
+    pub fn restore(&mut self, snap: &Snapshot) -> Result<()> {
+        let mut extras = self.extras.clone();
+        extras.restore(&snap.extras, snap.rng_seed)?;
+        self.extras = extras;
         self.state = snap.state;
         self.steps = snap.steps;
         self.outcome = snap.outcome;
@@ -182,13 +224,14 @@ impl Episode {
         self.rng = ChaCha8Rng::from_seed(snap.rng_seed);
         self.rng.set_word_pos(snap.rng_word_pos);
         self.path = snap.path.clone();
+        Ok(())
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task::{reward, Tolerance};
+    use crate::task::{observe, reward, Tolerance};
 
     fn episode(mode: ActionMode) -> Episode {
         Episode::new(TaskConfig::default(), mode, None).unwrap()
@@ -368,7 +411,7 @@ mod tests {
         let snap = e.snapshot();
         let mut f = e.clone();
         f.seed(99);
-        f.restore(&snap);
+        f.restore(&snap).unwrap();
         for k in 0..50 {
             let a = (k as f64 * 0.37).sin();
             assert_eq!(e.step(a).unwrap(), f.step(a).unwrap());
@@ -394,5 +437,151 @@ mod tests {
         assert!(e.reset_to(0.0, 100.0, 0.0, 95.0).is_err());
         assert!(e.reset_to(0.0, 100.0, f64::NAN, 0.0).is_err());
         assert!(ActionMode::from_name("drive").is_err());
+    }
+
+    fn with(cfg: TaskConfig) -> Episode {
+        Episode::new(cfg, ActionMode::Steer, None).unwrap()
+    }
+
+    #[test]
+    fn noise_keeps_the_start_states_and_the_true_state() {
+        let noisy = TaskConfig {
+            obs_noise: [5.0, 5.0, 5.0, 5.0],
+            ..TaskConfig::default()
+        };
+        let (mut a, mut b) = (with(TaskConfig::default()), with(noisy));
+        a.seed(11);
+        b.seed(11);
+        let mut diffs = 0;
+        for _ in 0..20 {
+            assert_eq!(a.reset_random(), b.reset_random());
+            if a.obs() != b.obs() {
+                diffs += 1;
+            }
+            for k in 0..5 {
+                let act = (k as f64 * 0.3).sin();
+                assert_eq!(a.step(act).unwrap(), b.step(act).unwrap());
+                assert_eq!(a.state(), b.state());
+            }
+        }
+        assert_eq!(diffs, 20);
+        assert_eq!(a.obs(), observe(a.config(), a.state()));
+    }
+
+    #[test]
+    fn steer_rate_limits_the_applied_angle() {
+        let cfg = TaskConfig {
+            steer_rate_deg: Some(3.0),
+            ..TaskConfig::default()
+        };
+        let mut e = with(cfg);
+        e.reset_to(0.0, 150.0, 0.0, 0.0).unwrap();
+        let mut prev = 0.0f64;
+        for k in 0..60 {
+            let act = if (k / 7) % 2 == 0 { 1.0 } else { -1.0 };
+            let r = e.step(act).unwrap();
+            assert!(
+                (r.theta_deg - prev).abs() <= 3.0 + 1e-12,
+                "{k}: {}",
+                r.theta_deg
+            );
+            assert_eq!(e.last_theta_deg(), r.theta_deg);
+            prev = r.theta_deg;
+            if r.outcome.is_done() {
+                break;
+            }
+        }
+        // Every episode starts from 0.
+        e.reset_to(0.0, 150.0, 0.0, 0.0).unwrap();
+        assert_eq!(e.last_theta_deg(), 0.0);
+        assert_eq!(e.step(-1.0).unwrap().theta_deg, -3.0);
+    }
+
+    #[test]
+    fn randomised_rig_is_drawn_and_used() {
+        let cfg = TaskConfig {
+            randomize: crate::task::Randomize {
+                v: None,
+                cab_length: Some((1.5, 2.5)),
+                trailer_length: Some((5.0, 11.0)),
+            },
+            ..TaskConfig::default()
+        };
+        let mut e = with(cfg);
+        e.seed(4);
+        let mut plain = with(TaskConfig::default());
+        plain.seed(4);
+        let mut seen = Vec::new();
+        for _ in 0..5 {
+            let s = e.reset_random();
+            assert_eq!(s, plain.reset_random(), "the start states do not change");
+            let p = *e.params();
+            assert!(
+                (1.5..=2.5).contains(&p.cab_length) && (5.0..=11.0).contains(&p.trailer_length)
+            );
+            assert_eq!(p.v, 1.0);
+            seen.push(p);
+            // The same start under a fixed rig of the drawn values: the same trajectory.
+            let mut f = with(TaskConfig {
+                params: p,
+                ..TaskConfig::default()
+            });
+            let [x, y, a, b] = s.to_degrees();
+            f.reset_to(x, y, a, b).unwrap();
+            for k in 0..40 {
+                let act = (k as f64 * 0.21).cos();
+                let r = e.step(act).unwrap();
+                assert_eq!(r, f.step(act).unwrap());
+                if r.outcome.is_done() {
+                    break;
+                }
+            }
+        }
+        assert!(seen.windows(2).all(|w| w[0] != w[1]));
+        let bad = TaskConfig {
+            randomize: crate::task::Randomize {
+                v: Some((0.5, 3.0)),
+                ..Default::default()
+            },
+            ..TaskConfig::default()
+        };
+        assert!(Episode::new(bad, ActionMode::Steer, None).is_err());
+    }
+
+    #[test]
+    fn options_are_validated() {
+        for cfg in [
+            TaskConfig {
+                obs_noise: [0.0, -1.0, 0.0, 0.0],
+                ..TaskConfig::default()
+            },
+            TaskConfig {
+                obs_noise: [f64::NAN, 0.0, 0.0, 0.0],
+                ..TaskConfig::default()
+            },
+            TaskConfig {
+                steer_rate_deg: Some(0.0),
+                ..TaskConfig::default()
+            },
+            TaskConfig {
+                steer_rate_deg: Some(f64::INFINITY),
+                ..TaskConfig::default()
+            },
+        ] {
+            let e = cfg.validate().unwrap_err().to_string();
+            assert!(e.contains("obs_noise") || e.contains("steer_rate"), "{e}");
+        }
+        let mut e = episode(ActionMode::Steer);
+        let hard = crate::task::ResetRange::HARD;
+        e.reset_random_in(&hard).unwrap();
+        let bad = crate::task::ResetRange {
+            y: (-5.0, 10.0),
+            ..hard
+        };
+        assert!(e
+            .reset_random_in(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("start y"));
     }
 }

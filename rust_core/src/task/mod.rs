@@ -10,18 +10,23 @@
 //! - `step`: the per-env step that [`Episode`] and [`crate::batch::Batch`] share (with the
 //!   action mode's controls from [`crate::control`]): the action's scaling, the dynamics step
 //!   judged at the dock line, observations, reset draws.
+//! - `options`: the randomised rig, the observation noise and the steering rate limit, and
+//!   the per-env state they add ([`Extras`]).
 //! - `episode`: one rig stepped under one action mode ([`Episode`]).
 
 mod config;
 mod episode;
+mod options;
 mod outcome;
 pub mod reward;
 mod step;
 
 pub use config::{ResetRange, TaskConfig, Tolerance};
 pub use episode::{Episode, Snapshot};
+pub use options::{normal_pair, Extras, ExtrasSnapshot, Randomize, NOISE_STREAM, PARAMS_STREAM};
 pub use outcome::{Outcome, StepResult};
 pub use reward::{potential, terminal_bonus};
 pub use step::{
-    action_to_deg, advance, judge, observe, sample_state, start_of_step, OBS_BOUND, OBS_DIM,
+    action_to_deg, advance, advance_with, judge, observe, observe_deg, sample_state, start_of_step,
+    OBS_BOUND, OBS_DIM,
 };

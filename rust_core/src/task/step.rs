@@ -40,13 +40,38 @@ pub fn observe(cfg: &TaskConfig, s: &State) -> [f32; OBS_DIM] {
     o.map(|v| (v as f32).clamp(-OBS_BOUND, OBS_BOUND))
 }
 
+/// [`observe`] of a state given in degrees, `(x, y, alpha_deg, beta_deg)` (the noisy
+/// observation's normalisation): the same bits as `observe` for `State::to_degrees`.
+#[inline]
+pub fn observe_deg(cfg: &TaskConfig, d: [f64; 4]) -> [f32; OBS_DIM] {
+    let o = [
+        d[0] * (1.0 / cfg.x_limit),
+        2.0 * d[1] * (1.0 / cfg.y_max) - 1.0,
+        d[2] * (1.0 / 180.0),
+        d[3] * (1.0 / cfg.jackknife_deg),
+    ];
+    o.map(|v| (v as f32).clamp(-OBS_BOUND, OBS_BOUND))
+}
+
+/// [`advance`] with the rig `p` in place of `cfg.params` (a randomised episode's).
+#[inline]
+pub fn advance_with(
+    cfg: &TaskConfig,
+    p: &crate::dynamics::Params,
+    s: &State,
+    theta: f64,
+    hitch: Option<f64>,
+) -> (State, Outcome) {
+    let s0 = start_of_step(s, hitch);
+    judge(cfg, &s0, step(cfg.model, p, &s0, theta))
+}
+
 /// Advances `s` by one step of steering `theta` (radians), optionally with beta forced first
 /// (hitch mode), and judges the result. Returns the new state (at the dock-line crossing when
 /// the rear reached `y <= 0`) and the outcome of this step, ignoring the step limit.
 #[inline]
 pub fn advance(cfg: &TaskConfig, s: &State, theta: f64, hitch: Option<f64>) -> (State, Outcome) {
-    let s0 = start_of_step(s, hitch);
-    judge(cfg, &s0, step(cfg.model, &cfg.params, &s0, theta))
+    advance_with(cfg, &cfg.params, s, theta, hitch)
 }
 
 /// The state a step starts from: `s`, with beta forced to `hitch` in hitch mode.
