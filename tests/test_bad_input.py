@@ -171,6 +171,83 @@ BAD_PARAMS = [
     ("dynamics", {"dynamics": "real"}, ValueError, r"unknown dynamics 'real'"),
     ("tolerance", {"tolerance": "loose"}, ValueError, r"unknown tolerance 'loose'"),
     ("render_mode", {"render_mode": "ascii"}, ValueError, r"unknown render_mode 'ascii'"),
+    # The options: start, randomize, obs_noise, steer_rate.
+    ("start name", {"start": "medium"}, ValueError, r"unknown start 'medium': allowed 'random'"),
+    ("start int", {"start": 5}, TypeError, r"start must be 'random', 'hard' or a mapping"),
+    ("start key", {"start": {"z": (0, 1)}}, ValueError, r"unknown start keys \['z'\]"),
+    (
+        "start lo > hi",
+        {"start": {"x": (10, -10)}},
+        ValueError,
+        r"invalid start.x = \(10.0, -10.0\): allowed lo <= hi",
+    ),
+    (
+        "start outside",
+        {"start": {"x": (-150, 0)}},
+        ValueError,
+        r"invalid start x = -150: allowed \[-100, 100\]",
+    ),
+    (
+        "start y = 0",
+        {"start": {"y": (0, 10)}},
+        ValueError,
+        r"invalid start y = 0: allowed \(0, 300\]",
+    ),
+    (
+        "start jackknifed",
+        {"start": {"beta": (-95, 0)}},
+        ValueError,
+        r"invalid start beta = -95: allowed \[-90, 90\]",
+    ),
+    ("start NaN", {"start": {"x": (NAN, 1)}}, ValueError, r"invalid start.x = \(nan, 1.0\)"),
+    ("start str pair", {"start": {"x": "ab"}}, TypeError, r"start.x must be a pair \(lo, hi\)"),
+    ("start 3 values", {"start": {"x": (1, 2, 3)}}, ValueError, r"got 3 values"),
+    ("start str bound", {"start": {"x": ("a", 2)}}, TypeError, r"start.x must be a number"),
+    ("randomize list", {"randomize": [1]}, TypeError, r"randomize must be None or a mapping"),
+    ("randomize key", {"randomize": {"mass": (1, 2)}}, ValueError, r"unknown randomize keys"),
+    (
+        "randomize v = 0",
+        {"randomize": {"v": (0, 1)}},
+        ValueError,
+        r"invalid randomize v = 0: allowed finite bounds > 0",
+    ),
+    (
+        "randomize v > cab",
+        {"randomize": {"v": (0.5, 2.5)}},
+        ValueError,
+        r"invalid randomize v = 2.5: allowed an upper bound <= the smallest cab_length 2",
+    ),
+    (
+        "randomize cab < v",
+        {"randomize": {"cab_length": (0.5, 3)}},
+        ValueError,
+        r"invalid randomize v = 1: allowed an upper bound <= the smallest cab_length 0.5",
+    ),
+    (
+        "randomize lo > hi",
+        {"randomize": {"trailer_length": (10, 6)}},
+        ValueError,
+        r"invalid randomize.trailer_length = \(10.0, 6.0\): allowed lo <= hi",
+    ),
+    ("randomize inf", {"randomize": {"trailer_length": (1, float("inf"))}}, ValueError, r"finite"),
+    (
+        "obs_noise < 0",
+        {"obs_noise": -1},
+        ValueError,
+        r"invalid obs_noise x = -1.0: allowed a finite number >= 0",
+    ),
+    ("obs_noise NaN", {"obs_noise": {"beta": NAN}}, ValueError, r"invalid obs_noise beta = nan"),
+    ("obs_noise inf", {"obs_noise": [0, float("inf"), 0, 0]}, ValueError, r"obs_noise y = inf"),
+    ("obs_noise 3", {"obs_noise": (1, 2, 3)}, ValueError, r"obs_noise must have 4 sigmas"),
+    ("obs_noise key", {"obs_noise": {"z": 1}}, ValueError, r"unknown obs_noise keys \['z'\]"),
+    ("obs_noise str", {"obs_noise": "1"}, TypeError, r"obs_noise must be a number, a sequence"),
+    ("obs_noise bool", {"obs_noise": True}, TypeError, r"obs_noise must be a number"),
+    ("obs_noise str x", {"obs_noise": {"x": "a"}}, TypeError, r"obs_noise.x must be a number"),
+    ("steer_rate 0", {"steer_rate": 0}, ValueError, r"invalid steer_rate = 0.0: allowed a finite"),
+    ("steer_rate < 0", {"steer_rate": -2}, ValueError, r"invalid steer_rate = -2.0"),
+    ("steer_rate NaN", {"steer_rate": NAN}, ValueError, r"invalid steer_rate = nan"),
+    ("steer_rate inf", {"steer_rate": float("inf")}, ValueError, r"invalid steer_rate = inf"),
+    ("steer_rate str", {"steer_rate": "5"}, TypeError, r"steer_rate must be a number, got str"),
 ]
 
 
@@ -180,6 +257,12 @@ BAD_PARAMS = [
 def test_bad_parameter_is_refused_by_name(kwargs, exc, message):
     with pytest.raises(exc, match=message):
         TruckTrailerEnv(**kwargs)
+    # The native vector env (and so the SB3 adapter, which shares its core) refuses it alike.
+    if "render_mode" not in kwargs:
+        from truck_env import TruckTrailerVectorEnv
+
+        with pytest.raises(exc, match=message):
+            TruckTrailerVectorEnv(2, **kwargs)
     # The same through gymnasium.make (whose own `max_episode_steps` argument is a TimeLimit
     # wrapper's, checked by Gymnasium, so it is left out here).
     if "max_episode_steps" not in kwargs:
@@ -243,8 +326,42 @@ def test_bad_reset_options():
     env = TruckTrailerEnv()
     with pytest.raises(TypeError, match=r"options must be a dict, got list"):
         env.reset(options=[1])
-    with pytest.raises(ValueError, match=r"unknown reset options \['foo'\]: allowed \['state'\]"):
+    with pytest.raises(
+        ValueError, match=r"unknown reset options \['foo'\]: allowed \['state', 'start'\]"
+    ):
         env.reset(options={"foo": 1})
+    with pytest.raises(ValueError, match=r"'state' and 'start' exclude each other"):
+        env.reset(options={"state": (0, 100, 0, 0), "start": "hard"})
+
+
+BAD_START_OPTIONS = [
+    ("name", "easy", ValueError, r"unknown options.start 'easy'"),
+    ("type", 3, TypeError, r"options.start must be 'random', 'hard' or a mapping"),
+    ("key", {"q": (0, 1)}, ValueError, r"unknown options.start keys \['q'\]"),
+    ("lo > hi", {"y": (50, 10)}, ValueError, r"invalid options.start.y = \(50.0, 10.0\)"),
+    ("outside", {"y": (10, 400)}, ValueError, r"invalid start y = 400: allowed \[0, 300\]"),
+    ("NaN", {"alpha": (NAN, 0)}, ValueError, r"invalid options.start.alpha"),
+]
+
+
+@pytest.mark.parametrize(
+    ("start", "exc", "message"), [pytest.param(s, e, m, id=i) for i, s, e, m in BAD_START_OPTIONS]
+)
+def test_bad_reset_start_is_refused_and_changes_nothing(start, exc, message):
+    from truck_env import TruckTrailerVectorEnv
+
+    env = TruckTrailerEnv()
+    env.reset(seed=0)
+    before = env._core.snapshot()
+    with pytest.raises(exc, match=message):
+        env.reset(options={"start": start})
+    assert env._core.snapshot() == before
+    env.step([0.0])
+    vec = TruckTrailerVectorEnv(3)
+    vec.reset(seed=0)
+    with pytest.raises(exc, match=message):
+        vec.reset(options={"start": start})
+    vec.step(np.zeros((3, 1)))
 
 
 # ------------------------------------------------------------------------------ seeds

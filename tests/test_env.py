@@ -235,6 +235,9 @@ def test_bad_reset_options():
     with pytest.raises(ValueError, match="4 values"):
         env.reset(options={"state": (1.0, 2.0)})
     with pytest.raises(ValueError, match="unknown reset options"):
+        env.reset(options={"begin": (0, 100, 0, 0)})
+    # "start" is a box (or its name), not a state.
+    with pytest.raises(TypeError, match="options.start must be 'random', 'hard' or a mapping"):
         env.reset(options={"start": (0, 100, 0, 0)})
 
 

@@ -9,7 +9,11 @@ sequence:
 - ``setpoint`` with ``FLCTPolicy`` equals ``steer`` with ``CascadedFuzzyPolicy`` (same
   outcome and step count, states equal to within the float32 rounding of observations and
   actions, which the two loops apply at different points);
-- the fuzzy controllers' outputs are finite and inside their output ranges for any input.
+- the fuzzy controllers' outputs are finite and inside their output ranges for any input;
+- with any valid options (``start`` box, ``randomize`` ranges, ``obs_noise``, ``steer_rate``)
+  all of the above still hold (the env kwargs draw them), and besides: the start lies in its
+  box, the drawn rig in its ranges (and in ``info``), the applied steering moves at most
+  ``steer_rate`` per step, and ``info`` is the same with or without the noise.
 """
 
 from __future__ import annotations
@@ -44,14 +48,68 @@ def params(draw):
     return {"v": v, "cab_length": cab, "trailer_length": trailer}
 
 
+LIMITS = {"x": (-100.0, 100.0), "y": (1e-6, 300.0), "alpha": (-180.0, 180.0), "beta": (-90.0, 90.0)}
+
+
+@st.composite
+def start_boxes(draw):
+    kind = draw(st.sampled_from(["random", "hard", "box"]))
+    if kind != "box":
+        return kind
+    box = {}
+    for k, (lo, hi) in LIMITS.items():
+        if draw(st.booleans()):
+            a, b = sorted((draw(st.floats(lo, hi)), draw(st.floats(lo, hi))))
+            box[k] = (a, b)
+    return box
+
+
+@st.composite
+def randomize_ranges(draw, p):
+    """Ranges that keep ``0 < v <= cab_length`` for every draw, given the fixed ``p``."""
+    p = p or {"v": 1.0, "cab_length": 2.0, "trailer_length": 8.0}
+    out = {}
+    cab_lo = p["cab_length"]
+    if draw(st.booleans()):
+        cab_lo = draw(st.floats(p["v"], 50.0))
+        out["cab_length"] = (cab_lo, cab_lo * draw(st.floats(1.0, 3.0)))
+    if draw(st.booleans()):
+        v_hi = cab_lo * draw(st.floats(1e-3, 1.0))
+        out["v"] = (v_hi * draw(st.floats(1e-3, 1.0)), v_hi)
+    if draw(st.booleans()):
+        t_lo = draw(st.floats(1e-3, 50.0))
+        out["trailer_length"] = (t_lo, t_lo * draw(st.floats(1.0, 3.0)))
+    return out or None
+
+
+sigmas = st.floats(0.0, 20.0)
+noise = st.one_of(
+    st.none(),
+    sigmas,
+    st.tuples(sigmas, sigmas, sigmas, sigmas),
+    st.dictionaries(st.sampled_from(["x", "y", "alpha", "beta"]), sigmas),
+)
+
+
 @st.composite
 def env_kwargs(draw):
-    return {
+    p = draw(st.one_of(st.none(), params()))
+    kw = {
         "action_mode": draw(st.sampled_from(["steer", "setpoint", "hitch"])),
         "dynamics": draw(st.sampled_from(["paper", "kinematic"])),
-        "params": draw(st.one_of(st.none(), params())),
+        "params": p,
         "max_episode_steps": draw(st.integers(1, 150)),
     }
+    # The options, each on in about half the examples.
+    if draw(st.booleans()):
+        kw["start"] = draw(start_boxes())
+    if draw(st.booleans()):
+        kw["randomize"] = draw(randomize_ranges(p))
+    if draw(st.booleans()):
+        kw["obs_noise"] = draw(noise)
+    if draw(st.booleans()):
+        kw["steer_rate"] = draw(st.floats(1e-3, 60.0))
+    return kw
 
 
 start_states = st.tuples(
@@ -91,9 +149,27 @@ def test_any_episode_stays_finite_and_ends_once(kw, start, actions):
     options = None if start is None else {"state": start}
     obs, info = env.reset(seed=0, options=options)
     assert np.all(np.isfinite(obs)) and info["outcome"] == "running"
+    if start is None:
+        box = env.config.start
+        for k, (lo, hi) in zip(("x", "y", "alpha", "beta"), box, strict=True):
+            assert lo - 1e-9 <= info[k] <= hi + 1e-9, (k, info[k], box)
+    rnd = kw.get("randomize")
+    rig = {k: info[k] for k in ("v", "cab_length", "trailer_length")} if rnd else None
+    if rnd:
+        for k, (lo, hi) in rnd.items():
+            assert lo <= info[k] <= hi
+    rate = kw.get("steer_rate")
+    prev = 0.0
     for a in actions:
         obs, reward, terminated, truncated, info = env.step(np.array([a], dtype=np.float32))
         check_step(env, obs, reward, terminated, truncated, info)
+        theta = env._core.last_theta
+        assert abs(theta) <= 30.0
+        if rate is not None:
+            assert abs(theta - prev) <= rate * (1 + 1e-12), (theta, prev, rate)
+        prev = theta
+        if rig is not None:
+            assert {k: info[k] for k in rig} == rig
         if terminated or truncated:
             with pytest.raises(RuntimeError):
                 env.step(np.array([0.0], dtype=np.float32))
@@ -184,8 +260,29 @@ def test_vector_env_equals_sync_vector_env(kw, n, seed, data):
         for u, v in zip(rv[:4], rr[:4], strict=True):
             np.testing.assert_array_equal(u, v)
         assert list(rv[4]["outcome"]) == list(rr[4]["outcome"])
-        for key in ("x", "y", "alpha", "beta", "steps"):
+        keys = ("x", "y", "alpha", "beta", "steps")
+        if kw.get("randomize"):
+            keys += ("v", "cab_length", "trailer_length")
+        for key in keys:
             np.testing.assert_array_equal(rv[4][key], rr[4][key])
+
+
+@SETTINGS
+@given(kw=env_kwargs(), seed=st.integers(0, 2**32), actions=action_lists, sigma=noise)
+def test_noise_changes_only_the_observations(kw, seed, actions, sigma):
+    kw = {**kw, "obs_noise": None}
+    clean, noisy = TruckTrailerEnv(**kw), TruckTrailerEnv(**{**kw, "obs_noise": sigma})
+    (oc, ic), (on, inn) = clean.reset(seed=seed), noisy.reset(seed=seed)
+    assert ic == inn
+    if noisy.config.obs_noise == (0.0,) * 4:
+        np.testing.assert_array_equal(oc, on)
+    for a in actions:
+        a = np.array([a], dtype=np.float32)
+        rc, rn = clean.step(a), noisy.step(a)
+        assert rc[1:] == rn[1:]
+        assert noisy.observation_space.contains(rn[0])
+        if rc[2] or rc[3]:
+            break
 
 
 @settings(SETTINGS, max_examples=60)

@@ -26,6 +26,8 @@ BATCH_KERNEL: str
 PLANNER_ACTION_SCALE: float
 
 State = tuple[float, float, float, float]
+#: A start box: (x, y, alpha, beta), each (lo, hi), degrees.
+StartBox = tuple[tuple[float, float], tuple[float, float], tuple[float, float], tuple[float, float]]
 
 class TaskConfig:
     def __init__(
@@ -45,7 +47,17 @@ class TaskConfig:
         reset_y: tuple[float, float] = (100.0, 200.0),
         reset_alpha: tuple[float, float] = (-60.0, 60.0),
         reset_beta: tuple[float, float] = (-30.0, 30.0),
-    ) -> None: ...
+        randomize_v: tuple[float, float] | None = None,
+        randomize_cab_length: tuple[float, float] | None = None,
+        randomize_trailer_length: tuple[float, float] | None = None,
+        obs_noise: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+        steer_rate: float | None = None,
+    ) -> None:
+        """``reset_*``: the start box (the env's ``start``); ``randomize_*``: per-episode
+        uniform ranges of the rig (``0 < lo <= hi``, ``v <= cab_length`` for every draw);
+        ``obs_noise``: Gaussian sigmas ``(x, y, alpha, beta)`` in state units added to the
+        observed state (>= 0); ``steer_rate``: degrees per step (> 0) or None. All validated
+        (``ValueError`` naming the field)."""
     @property
     def dynamics(self) -> str: ...
     @property
@@ -66,6 +78,20 @@ class TaskConfig:
     def x_limit(self) -> float: ...
     @property
     def jackknife(self) -> float: ...
+    @property
+    def start(self) -> list[tuple[float, float]]: ...
+    @property
+    def randomize_v(self) -> tuple[float, float] | None: ...
+    @property
+    def randomize_cab_length(self) -> tuple[float, float] | None: ...
+    @property
+    def randomize_trailer_length(self) -> tuple[float, float] | None: ...
+    @property
+    def randomized(self) -> bool: ...
+    @property
+    def obs_noise(self) -> tuple[float, float, float, float]: ...
+    @property
+    def steer_rate(self) -> float | None: ...
 
 class Episode:
     def __init__(
@@ -73,9 +99,19 @@ class Episode:
     ) -> None: ...
     def seed(self, seed: int) -> None: ...
     def set_record_path(self, on: bool) -> None: ...
-    def reset(self, state: State | None = None) -> npt.NDArray[np.float32]: ...
+    def reset(
+        self, state: State | None = None, start: StartBox | None = None
+    ) -> npt.NDArray[np.float32]:
+        """From ``state``, else drawn from ``start`` (this episode only), else from the
+        configured box; not both."""
     def step(self, action: float) -> tuple[npt.NDArray[np.float32], float, bool, bool, str]: ...
-    def obs(self) -> npt.NDArray[np.float32]: ...
+    def obs(self) -> npt.NDArray[np.float32]:
+        """The observation last returned (noisy with ``obs_noise``)."""
+    def params(self) -> tuple[float, float, float]:
+        """The current episode's rig ``(v, cab_length, trailer_length)``."""
+    @property
+    def last_theta(self) -> float:
+        """The steering angle applied in the last step, degrees (0 after a reset)."""
     def state(self) -> State: ...
     @property
     def steps(self) -> int: ...
@@ -115,6 +151,7 @@ class Batch:
         steps: npt.NDArray[np.int64] | None = None,
         *,
         states: npt.NDArray[np.float64] | None = None,
+        start: StartBox | None = None,
     ) -> None: ...
     def step(
         self,
@@ -132,6 +169,8 @@ class Batch:
     ) -> None: ...
     def step_alloc(self, actions: npt.NDArray[np.floating[Any]]) -> tuple[Any, ...]: ...
     def states(self) -> npt.NDArray[np.float64]: ...
+    def params(self) -> npt.NDArray[np.float64]:
+        """Each env's rig in its current episode, (N, 3): v, cab_length, trailer_length."""
     def observe(self, obs: npt.NDArray[np.float32]) -> None: ...
     def steps(self) -> npt.NDArray[np.uint32]: ...
     def outcomes(self) -> npt.NDArray[np.uint8]: ...
@@ -177,6 +216,7 @@ class FuzzyPolicy:
         flc_c_fll: str | None = None,
         record_paths: bool = False,
         parallel_threshold: int = 1024,
+        seeds: list[int] | None = None,
     ) -> tuple[
         npt.NDArray[np.uint8],
         npt.NDArray[np.int64],

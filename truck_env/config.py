@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -76,6 +76,120 @@ def _number(name: str, value: Any) -> float:
     return float(value)
 
 
+#: The named start boxes: name -> ``(x, y, alpha, beta)``, each ``(lo, hi)`` (degrees), the
+#: core's ``ResetRange::RANDOM`` and ``ResetRange::HARD``.
+START_BOXES: dict[str, tuple[tuple[float, float], ...]] = {
+    name: tuple(tuple(map(float, r)) for r in box) for name, box in _core.RESET_RANGES.items()
+}
+#: The rig parameters that ``randomize`` may draw per episode.
+RANDOMIZABLE = ("v", "cab_length", "trailer_length")
+
+StartBox = tuple[tuple[float, float], tuple[float, float], tuple[float, float], tuple[float, float]]
+
+
+def _interval(name: str, value: Any) -> tuple[float, float]:
+    """``(lo, hi)`` from a 2-sequence of numbers (the core checks the ranges)."""
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
+        raise TypeError(f"{name} must be a pair (lo, hi) of numbers, got {value!r}")
+    if len(value) != 2:
+        raise ValueError(f"{name} must be a pair (lo, hi), got {len(value)} values")
+    lo, hi = (_number(name, v) for v in value)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError(f"invalid {name} = ({lo}, {hi}): allowed finite bounds")
+    if lo > hi:
+        raise ValueError(f"invalid {name} = ({lo}, {hi}): allowed lo <= hi")
+    return lo, hi
+
+
+def parse_start(start: Any, *, name: str = "start") -> StartBox:
+    """The start box of ``start``: ``"random"`` (the default box), ``"hard"`` (the hard suite's)
+    or a mapping ``{"x": (lo, hi), "y": ..., "alpha": ..., "beta": ...}`` in degrees, missing
+    keys taking the ``"random"`` box's interval. Raises ``TypeError`` or ``ValueError`` naming
+    the problem (the core checks the box against the workspace)."""
+    if isinstance(start, str):
+        _choice(name, start, tuple(START_BOXES))
+        return START_BOXES[start]
+    if not isinstance(start, Mapping):
+        raise TypeError(
+            f"{name} must be 'random', 'hard' or a mapping of (lo, hi) per x, y, alpha, beta, "
+            f"got {type(start).__name__}"
+        )
+    unknown = set(start) - set(STATE_NAMES)
+    if unknown:
+        raise ValueError(
+            f"unknown {name} keys {sorted(map(str, unknown))}: allowed {list(STATE_NAMES)}"
+        )
+    base = START_BOXES["random"]
+    return tuple(
+        _interval(f"{name}.{k}", start[k]) if k in start else base[i]
+        for i, k in enumerate(STATE_NAMES)
+    )
+
+
+def parse_randomize(randomize: Any) -> dict[str, tuple[float, float]] | None:
+    """``{"v"?, "cab_length"?, "trailer_length"?: (lo, hi)}`` or None (the core checks
+    ``0 < lo`` and ``v <= cab_length`` for every draw)."""
+    if randomize is None:
+        return None
+    if not isinstance(randomize, Mapping):
+        raise TypeError(
+            "randomize must be None or a mapping of (lo, hi) per v, cab_length, "
+            f"trailer_length, got {type(randomize).__name__}"
+        )
+    unknown = set(randomize) - set(RANDOMIZABLE)
+    if unknown:
+        raise ValueError(
+            f"unknown randomize keys {sorted(map(str, unknown))}: allowed {list(RANDOMIZABLE)}"
+        )
+    out = {k: _interval(f"randomize.{k}", randomize[k]) for k in RANDOMIZABLE if k in randomize}
+    return out or None
+
+
+def parse_obs_noise(obs_noise: Any) -> tuple[float, float, float, float] | None:
+    """The noise sigmas ``(x, y, alpha, beta)`` (state units: lengths, degrees) of a number
+    (all four), a 4-sequence or a mapping by state name (missing: 0); None when all are 0."""
+    if obs_noise is None:
+        return None
+    if isinstance(obs_noise, Mapping):
+        unknown = set(obs_noise) - set(STATE_NAMES)
+        if unknown:
+            raise ValueError(
+                f"unknown obs_noise keys {sorted(map(str, unknown))}: allowed {list(STATE_NAMES)}"
+            )
+        sig = tuple(_number(f"obs_noise.{k}", obs_noise.get(k, 0.0)) for k in STATE_NAMES)
+    elif isinstance(obs_noise, int | float | np.integer | np.floating) and not isinstance(
+        obs_noise, bool
+    ):
+        sig = (float(obs_noise),) * 4
+    elif isinstance(obs_noise, Sequence | np.ndarray) and not isinstance(obs_noise, str | bytes):
+        if len(obs_noise) != 4:
+            raise ValueError(
+                f"obs_noise must have 4 sigmas (x, y, alpha, beta), got {len(obs_noise)}"
+            )
+        sig = tuple(
+            _number(f"obs_noise.{k}", v) for k, v in zip(STATE_NAMES, obs_noise, strict=True)
+        )
+    else:
+        raise TypeError(
+            "obs_noise must be a number, a sequence of 4 or a mapping by x, y, alpha, beta, "
+            f"got {type(obs_noise).__name__}"
+        )
+    for k, v in zip(STATE_NAMES, sig, strict=True):
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"invalid obs_noise {k} = {v}: allowed a finite number >= 0")
+    return sig if any(sig) else None
+
+
+def parse_steer_rate(steer_rate: Any) -> float | None:
+    """The steering rate limit in degrees per step (None: unlimited; else finite > 0)."""
+    if steer_rate is None:
+        return None
+    v = _number("steer_rate", steer_rate)
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"invalid steer_rate = {v}: allowed a finite number > 0 or None")
+    return v
+
+
 def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise ValueError(f"unknown {name} {value!r}: allowed {', '.join(map(repr, allowed))}")
@@ -91,9 +205,14 @@ def make_config(
     tol_alpha: float | None = None,
     max_episode_steps: int | None = None,
     y_max: float = 300.0,
+    start: Any = "random",
+    randomize: Any = None,
+    obs_noise: Any = None,
+    steer_rate: Any = None,
 ) -> _core.TaskConfig:
     """Validates the task arguments and builds the core's configuration
-    (``max_episode_steps=None``: the default limit, 1000)."""
+    (``max_episode_steps=None``: the default limit, 1000; the options as
+    ``TruckTrailerEnv`` takes them)."""
     _choice("dynamics", dynamics, DYNAMICS)
     _choice("tolerance", tolerance, tuple(TOLERANCES))
     p = _params(params)
@@ -106,7 +225,19 @@ def make_config(
         raise TypeError(
             f"max_episode_steps must be an integer, got {type(max_episode_steps).__name__}"
         )
+    sx, sy, sa, sb = parse_start(start)
+    rnd = parse_randomize(randomize) or {}
+    noise = parse_obs_noise(obs_noise) or (0.0, 0.0, 0.0, 0.0)
     return _core.TaskConfig(
+        reset_x=sx,
+        reset_y=sy,
+        reset_alpha=sa,
+        reset_beta=sb,
+        randomize_v=rnd.get("v"),
+        randomize_cab_length=rnd.get("cab_length"),
+        randomize_trailer_length=rnd.get("trailer_length"),
+        obs_noise=noise,
+        steer_rate=parse_steer_rate(steer_rate),
         dynamics=dynamics,
         v=_number("params.v", p.v),
         cab_length=_number("params.cab_length", p.cab_length),
@@ -129,9 +260,15 @@ def task_kwargs(
     max_episode_steps: int | None,
     y_max: float,
     flc_c: Any,
+    start: Any = "random",
+    randomize: Any = None,
+    obs_noise: Any = None,
+    steer_rate: Any = None,
 ) -> dict[str, Any]:
     """The task arguments shared by the single and vector envs, checked and in a picklable
-    form: ``params`` as a dict, ``flc_c`` as FLL text (or None)."""
+    form: ``params`` as a dict, ``flc_c`` as FLL text (or None), ``start`` as its name or a
+    dict of pairs, ``randomize`` as a dict of pairs (or None), ``obs_noise`` as 4 sigmas (or
+    None), ``steer_rate`` as a float (or None)."""
     _choice("action_mode", action_mode, ACTION_MODES)
     if flc_c is not None:
         from truck_env.fuzzy import as_controller
@@ -147,6 +284,12 @@ def task_kwargs(
         max_episode_steps=max_episode_steps,
         y_max=y_max,
         flc_c=flc_c,
+        start=start
+        if isinstance(start, str)
+        else dict(zip(STATE_NAMES, parse_start(start), strict=True)),
+        randomize=parse_randomize(randomize),
+        obs_noise=parse_obs_noise(obs_noise),
+        steer_rate=parse_steer_rate(steer_rate),
     )
 
 
@@ -160,7 +303,36 @@ def config_from(kwargs: dict[str, Any]) -> _core.TaskConfig:
         tol_alpha=kwargs["tol_alpha"],
         max_episode_steps=kwargs["max_episode_steps"],
         y_max=kwargs["y_max"],
+        start=kwargs.get("start", "random"),
+        randomize=kwargs.get("randomize"),
+        obs_noise=kwargs.get("obs_noise"),
+        steer_rate=kwargs.get("steer_rate"),
     )
+
+
+def reset_options(options: Any, allowed: tuple[str, ...] = ("state", "start")) -> dict[str, Any]:
+    """``reset``'s ``options`` checked: a mapping (or None) with keys among ``allowed``, and
+    not both ``state`` and ``start``."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise TypeError(f"options must be a dict, got {type(options).__name__}")
+    unknown = set(options) - set(allowed)
+    if unknown:
+        raise ValueError(
+            f"unknown reset options {sorted(map(str, unknown))}: allowed {list(allowed)}"
+        )
+    if "state" in options and "start" in options:
+        raise ValueError(
+            "reset options 'state' and 'start' exclude each other: an exact state or a box"
+        )
+    return dict(options)
+
+
+def info_params(params: tuple[float, float, float]) -> dict[str, float]:
+    """The episode's rig as ``info`` carries it when ``randomize`` is on."""
+    v, cab, trailer = params
+    return {"v": v, "cab_length": cab, "trailer_length": trailer}
 
 
 def as_action(action: Any) -> float:

@@ -19,7 +19,10 @@ from truck_env.config import (
     _choice,
     as_action,
     config_from,
+    info_params,
+    parse_start,
     parse_state,
+    reset_options,
     spec_with_limit,
     state_info,
     task_kwargs,
@@ -75,6 +78,17 @@ class TruckTrailerEnv(gym.Env):
     Values are clipped to [-2, 2]; only the terminal step can leave [-1, 1]. ``info`` carries
     the raw state in degrees.
 
+    With ``obs_noise`` (sigmas ``(x, y, alpha, beta)`` in state units: lengths, degrees),
+    every observation (those of ``reset`` and ``step``, the terminal one included) is that of
+    the state plus independent Gaussian noise, ``N(0, sigma^2)`` per component, added before
+    the normalisation above and then clipped to [-2, 2] (so the observation's sd is sigma over
+    the normalisation's scale: 100, ``y_max / 2``, 180, 90). The noise comes from the core's
+    own generator (ChaCha8 on a stream of its own, Box-Muller in plain IEEE arithmetic), seeded
+    with the reset RNG, so a seed gives the same noise on every machine and noise changes
+    neither the start states nor the dynamics. ``info`` keeps the true, noise-free state; the
+    env's inner loops (FLC_C in ``setpoint``/``residual``, FLC_T in ``residual``) act on the
+    true state too: only the agent's observation is noisy.
+
     ## Rewards
 
     Potential-based shaping plus a terminal bonus: ``r = phi(s') - phi(s) + bonus`` with
@@ -87,10 +101,21 @@ class TruckTrailerEnv(gym.Env):
 
     ## Starting State
 
-    Uniform: x in [-80, 80], y in [100, 200], alpha in [-60, 60], beta in [-30, 30] (degrees),
-    drawn by the core's RNG (ChaCha8), which is seeded from ``np_random`` on ``reset(seed=...)``.
-    ``reset(options={"state": (x, y, alpha, beta)})`` starts from an exact state; it must lie
-    in the workspace (``|x| <= 100``, ``0 < y <= y_max``, ``|alpha| <= 180``, ``|beta| <= 90``).
+    Uniform over the ``start`` box, drawn by the core's RNG (ChaCha8), which is seeded from
+    ``np_random`` on ``reset(seed=...)``. ``start="random"`` (the default): x in [-80, 80],
+    y in [100, 200], alpha in [-60, 60], beta in [-30, 30] (degrees); ``start="hard"`` (the
+    ``hard`` suite's box): x in [-100, 100], y in [40, 200], alpha in [-90, 90], beta in
+    [-45, 45]; or a mapping ``{"x": (lo, hi), "y": ..., "alpha": ..., "beta": ...}`` (keys
+    left out take the ``"random"`` box's interval). ``reset(options={"start": box})`` (the same
+    forms) draws that one episode from ``box`` instead (curricula); later resets use the
+    constructor's again. ``reset(options={"state": (x, y, alpha, beta)})`` starts from an exact
+    state; a state or box must lie in the workspace (``|x| <= 100``, ``0 < y <= y_max``,
+    ``|alpha| <= 180``, ``|beta| <= 90``). ``state`` and ``start`` exclude each other.
+
+    With ``randomize``, each reset also draws the episode's rig (``v``, ``cab_length``,
+    ``trailer_length``, each uniform in its range, from a generator of its own: the start
+    states drawn for a seed are the same with or without it); ``info`` then carries the drawn
+    ``v``, ``cab_length`` and ``trailer_length`` on every step.
 
     ## Episode End
 
@@ -126,6 +151,22 @@ class TruckTrailerEnv(gym.Env):
       truncates is the env's own ``truncated`` ending. ``env.spec.max_episode_steps`` is the
       limit in force.
     - ``y_max``: top of the workspace (300).
+    - ``start``: the start box, ``"random"`` (default), ``"hard"`` or a mapping of ``(lo, hi)``
+      per ``x``, ``y``, ``alpha``, ``beta`` (degrees), inside the workspace with lo <= hi (see
+      Starting State).
+    - ``randomize``: per-episode uniform ranges of the rig (domain randomisation), a mapping
+      with any of ``"v"``, ``"cab_length"``, ``"trailer_length"`` to ``(lo, hi)``, finite with
+      ``0 < lo <= hi``; ``0 < v <= cab_length`` must hold for every draw (the largest ``v``
+      at most the smallest cab length). Parameters not named keep ``params``'s value. The
+      drawn values are in ``info`` (``"v"``, ``"cab_length"``, ``"trailer_length"``).
+    - ``obs_noise``: Gaussian observation noise, sigma in state units (lengths, degrees): a
+      number (the same for all four), a sequence of 4 ``(x, y, alpha, beta)`` or a mapping by
+      those names (missing: 0); each finite and ``>= 0``; ``None`` or 0 (default): no noise.
+    - ``steer_rate``: steering rate limit, degrees per step: the steering angle applied is
+      clamped to within ``steer_rate`` of the previous step's applied angle (0 at an episode's
+      start), after the action mode computed it (in ``setpoint`` and ``residual`` modes it
+      limits FLC_C's output; ``hitch`` mode never steers). ``None`` (default): unlimited; else
+      finite and ``> 0``.
     - ``render_mode``: ``None``, ``"rgb_array"`` (headless, numpy) or ``"human"`` (pygame-ce,
       the ``render`` extra).
     - ``flc_c``: the inner loop of ``setpoint`` and ``residual`` modes: ``None`` (the shipped
@@ -154,6 +195,10 @@ class TruckTrailerEnv(gym.Env):
         y_max: float = 300.0,
         render_mode: str | None = None,
         flc_c: Any = None,
+        start: str | Mapping[str, Any] = "random",
+        randomize: Mapping[str, Any] | None = None,
+        obs_noise: Any = None,
+        steer_rate: float | None = None,
     ):
         if render_mode is not None:
             _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
@@ -168,6 +213,10 @@ class TruckTrailerEnv(gym.Env):
             max_episode_steps=max_episode_steps,
             y_max=y_max,
             flc_c=flc_c,
+            start=start,
+            randomize=randomize,
+            obs_noise=obs_noise,
+            steer_rate=steer_rate,
         )
         self._kwargs["render_mode"] = render_mode
         self.action_mode = action_mode
@@ -183,6 +232,7 @@ class TruckTrailerEnv(gym.Env):
         self.config = config_from(k if limit is None else dict(k, max_episode_steps=limit))
         self._core = _core.Episode(self.config, k["action_mode"], k["flc_c"])
         self._core.set_record_path(self.render_mode is not None)
+        self._randomized = self.config.randomized
 
     def _follow_time_limit(self) -> None:
         """Adopts the step limit of the ``TimeLimit`` wrappers around this env (see the
@@ -221,6 +271,8 @@ class TruckTrailerEnv(gym.Env):
         info: dict[str, Any] = state_info(self._core.state())
         info["steps"] = self._core.steps
         info["outcome"] = outcome
+        if self._randomized:
+            info.update(info_params(self._core.params()))
         return info
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -229,16 +281,10 @@ class TruckTrailerEnv(gym.Env):
         if seed is not None or not self._core_seeded:
             self._core.seed(int(self.np_random.integers(0, 2**63)))
             self._core_seeded = True
-        state = None
-        if options is not None:
-            if not isinstance(options, Mapping):
-                raise TypeError(f"options must be a dict, got {type(options).__name__}")
-            unknown = set(options) - {"state"}
-            if unknown:
-                raise ValueError(f"unknown reset options {sorted(unknown)}: allowed ['state']")
-            if "state" in options:
-                state = parse_state(options["state"])
-        obs = self._core.reset(state)
+        opts = reset_options(options)
+        state = parse_state(opts["state"]) if "state" in opts else None
+        start = parse_start(opts["start"], name="options.start") if "start" in opts else None
+        obs = self._core.reset(state, start)
         if self.render_mode == "human":
             self.render()
         return obs, self._info("running")
@@ -264,7 +310,7 @@ class TruckTrailerEnv(gym.Env):
 
         frame = render_rgb(
             self._core.state(),
-            self.params,
+            Params(*self._core.params()),
             self._core.path(),
             y_max=self.config.y_max,
             x_limit=self.config.x_limit,

@@ -28,7 +28,9 @@ from truck_env.config import (
     Params,
     _choice,
     config_from,
+    parse_start,
     parse_state,
+    reset_options,
     spec_with_limit,
     task_kwargs,
 )
@@ -92,6 +94,10 @@ class Core:
         max_episode_steps: int,
         y_max: float,
         flc_c: Any = None,
+        start: Any = "random",
+        randomize: Any = None,
+        obs_noise: Any = None,
+        steer_rate: Any = None,
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
             raise TypeError(f"num_envs must be an integer, got {type(num_envs).__name__}")
@@ -108,8 +114,14 @@ class Core:
             max_episode_steps=max_episode_steps,
             y_max=y_max,
             flc_c=flc_c,
+            start=start,
+            randomize=randomize,
+            obs_noise=obs_noise,
+            steer_rate=steer_rate,
         )
         self.config = config_from(self.kwargs)
+        #: ``randomize`` is on: infos carry each sub-env's rig (``params()``).
+        self.randomized = self.config.randomized
         mode = "same_step" if autoreset == AutoresetMode.SAME_STEP else "next_step"
         self.same_step = autoreset == AutoresetMode.SAME_STEP
         self.batch = _core.Batch(self.config, n, action_mode, mode, self.kwargs["flc_c"])
@@ -127,12 +139,15 @@ class Core:
         self.batch.seed([core_seed(s) for s in seeds])
         self.seeded = True
 
-    def reset(self, states: np.ndarray | None):
+    def reset(self, states: np.ndarray | None, start: Any = None):
+        """Resets every sub-env: to ``states`` if given, else drawn from the box ``start``
+        (``parse_start``'s tuple, these episodes only) if given, else from the configured
+        box."""
         n = self.n
         obs = np.empty((n, 4), dtype=np.float32)
         state = np.empty((n, 4), dtype=np.float64)
         steps = np.empty(n, dtype=np.int64)
-        self.batch.reset(obs, state, steps, states=states)
+        self.batch.reset(obs, state, steps, states=states, start=start)
         self.started = True
         if self.paths is not None:
             self.paths.reset(state)
@@ -165,6 +180,11 @@ class Core:
             )
         return self.batch.step_alloc(np.ascontiguousarray(a, dtype=np.float64))
 
+    def params(self) -> np.ndarray:
+        """Each sub-env's rig in its current episode, ``(N, 3)``: v, cab_length,
+        trailer_length."""
+        return self.batch.params()
+
     def frame(self, i: int) -> np.ndarray:
         """Sub-env ``i`` drawn as ``TruckTrailerEnv.render`` draws it (with its path in the
         current episode when paths are tracked)."""
@@ -174,7 +194,7 @@ class Core:
         path = self.paths.of(i) if self.paths is not None else np.zeros((0, 2))
         return render_rgb(
             tuple(float(v) for v in s),
-            Params(**self.kwargs["params"]),
+            Params(*(float(v) for v in self.batch.params()[i])),
             path,
             y_max=self.config.y_max,
             x_limit=self.config.x_limit,
@@ -247,7 +267,20 @@ class TruckTrailerVectorEnv(VectorEnv):
     ``gymnasium.make_vec(..., vectorization_mode="sync", vector_kwargs={"autoreset_mode":
     AutoresetMode.DISABLED})``), then every argument of
     ``TruckTrailerEnv`` (``action_mode``, ``dynamics``, ``params``, ``tolerance``, ``tol_x``,
-    ``tol_alpha``, ``max_episode_steps``, ``y_max``, ``render_mode``, ``flc_c``).
+    ``tol_alpha``, ``max_episode_steps``, ``y_max``, ``render_mode``, ``flc_c``, and the
+    options ``start``, ``randomize``, ``obs_noise``, ``steer_rate``), with the same meaning
+    and validation.
+
+    ## Options
+
+    ``start``, ``randomize``, ``obs_noise`` and ``steer_rate`` act on every sub-env as on a
+    ``TruckTrailerEnv``, drawn from each sub-env's own generators, so sub-env ``i`` is still
+    the single env seeded alike, bit for bit. With ``randomize``, ``obs_noise`` or
+    ``steer_rate`` on, the core steps every sub-env with its scalar code (the vectorised
+    kernel and the threads serve the batches without them).
+    ``reset(options={"start": box})`` draws the new episode of **every** sub-env from ``box``
+    (Gymnasium style: ``reset`` resets all sub-envs); the autoresets that follow draw from the
+    constructor's ``start`` again.
 
     ## Spaces
 
@@ -265,7 +298,8 @@ class TruckTrailerVectorEnv(VectorEnv):
     ``s + i`` and reset without a seed after every episode. ``reset()`` without a seed seeds
     every sub-env from ``self.np_random`` the first time and then continues each one's RNG.
     ``reset(options={"state": states})`` starts from exact states: shape ``(N, 4)`` or one
-    ``(4,)`` state for all, ``(x, y, alpha, beta)`` in degrees.
+    ``(4,)`` state for all, ``(x, y, alpha, beta)`` in degrees; ``reset(options={"start":
+    box})`` draws every sub-env's new episode from ``box`` (see Options); not both.
 
     ## Autoreset (Gymnasium 1.x; ``metadata["autoreset_mode"]``)
 
@@ -281,7 +315,9 @@ class TruckTrailerVectorEnv(VectorEnv):
 
     A dict of arrays, each with its boolean mask ``_key``, as ``SyncVectorEnv`` builds them:
     ``x``, ``y``, ``alpha``, ``beta`` (float64, degrees), ``steps`` (int64) and ``outcome``
-    (object array of names) for every sub-env; ``is_success`` (bool) only for sub-envs whose
+    (object array of names) for every sub-env; with ``randomize``, ``v``, ``cab_length`` and
+    ``trailer_length`` (float64, each sub-env's rig in its current episode; in ``final_info``
+    the ended episode's); ``is_success`` (bool) only for sub-envs whose
     episode ended in this step (the key is absent when none did). Masks that are all true are
     shared read-only arrays.
 
@@ -328,6 +364,10 @@ class TruckTrailerVectorEnv(VectorEnv):
         render_mode: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         flc_c: Any = None,
+        start: str | Mapping[str, Any] = "random",
+        randomize: Mapping[str, Any] | None = None,
+        obs_noise: Any = None,
+        steer_rate: float | None = None,
     ):
         self._spec = None
         autoreset = _autoreset_mode(autoreset_mode)
@@ -335,7 +375,7 @@ class TruckTrailerVectorEnv(VectorEnv):
             _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
         self._c = Core(
             num_envs, autoreset, action_mode, dynamics, params, tolerance, tol_x, tol_alpha,
-            max_episode_steps, y_max, flc_c,
+            max_episode_steps, y_max, flc_c, start, randomize, obs_noise, steer_rate,
         )  # fmt: skip
         self._kwargs = dict(self._c.kwargs, render_mode=render_mode, autoreset_mode=autoreset)
         self.metadata = {**type(self).metadata, "autoreset_mode": autoreset}
@@ -393,11 +433,18 @@ class TruckTrailerVectorEnv(VectorEnv):
     def _infos(self, state: np.ndarray, steps: np.ndarray, outcome: np.ndarray) -> dict:
         t = state.T
         m = self._c.all_true
-        return {
+        infos = {
             "x": t[0], "_x": m, "y": t[1], "_y": m,
             "alpha": t[2], "_alpha": m, "beta": t[3], "_beta": m,
             "steps": steps, "_steps": m, "outcome": outcome, "_outcome": m,
         }  # fmt: skip
+        if self._c.randomized:
+            p = self._c.params().T
+            infos.update({
+                "v": p[0], "_v": m, "cab_length": p[1], "_cab_length": m,
+                "trailer_length": p[2], "_trailer_length": m,
+            })  # fmt: skip
+        return infos
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
         """Starts a new episode in every sub-env. ``seed``: an int ``s`` (sub-env ``i`` gets
@@ -415,29 +462,25 @@ class TruckTrailerVectorEnv(VectorEnv):
         elif not c.seeded:
             c.batch.seed([int(s) for s in self.np_random.integers(0, 2**63, size=c.n)])
             c.seeded = True
-        states = None
-        if options is not None:
-            if not isinstance(options, Mapping):
-                raise TypeError(f"options must be a dict, got {type(options).__name__}")
-            unknown = set(options) - {"state"}
-            if unknown:
-                raise ValueError(f"unknown reset options {sorted(unknown)}: allowed ['state']")
-            if "state" in options:
-                states = _parse_states(options["state"], c.n)
-        obs, state, steps = c.reset(states)
+        opts = reset_options(options)
+        states = _parse_states(opts["state"], c.n) if "state" in opts else None
+        start = parse_start(opts["start"], name="options.start") if "start" in opts else None
+        obs, state, steps = c.reset(states, start)
         return obs, self._infos(state, steps, c.running.copy())
 
     def step(self, actions):
         c = self._c
         if not c.started:
             raise RuntimeError("call reset() before step()")
+        # The rigs of the episodes this step ends (SAME_STEP's final_info) are the ones before.
+        before = c.params() if c.randomized and c.same_step else None
         obs, rewards, terminated, truncated, codes, state, steps, n_done, fo, fs, fsn = c.step(
             actions
         )
         if c.same_step:
             infos = self._infos(state, steps, c.running)
             if n_done:
-                infos.update(self._final(terminated | truncated, codes, fo, fs, fsn))
+                infos.update(self._final(terminated | truncated, codes, fo, fs, fsn, before))
         else:
             infos = self._infos(state, steps, c.outcome_names(codes, n_done))
             if n_done:
@@ -445,7 +488,9 @@ class TruckTrailerVectorEnv(VectorEnv):
                 infos["_is_success"] = terminated | truncated
         return obs, rewards, terminated, truncated, infos
 
-    def _final(self, done, codes, final_obs_rows, final_state_rows, final_steps_rows) -> dict:
+    def _final(
+        self, done, codes, final_obs_rows, final_state_rows, final_steps_rows, params=None
+    ) -> dict:
         n = self._c.n
         idx = np.flatnonzero(done)
         final_obs = np.empty(n, dtype=object)  # all None (numpy fills object arrays so)
@@ -465,6 +510,13 @@ class TruckTrailerVectorEnv(VectorEnv):
             "is_success": codes == DOCKED, "_is_success": mask,
         }  # fmt: skip
         final_info["is_success"] &= done
+        if params is not None:
+            p = np.zeros((3, n), dtype=np.float64)
+            p[:, idx] = params[idx].T
+            final_info.update({
+                "v": p[0], "_v": mask, "cab_length": p[1], "_cab_length": mask,
+                "trailer_length": p[2], "_trailer_length": mask,
+            })  # fmt: skip
         return {
             "final_obs": final_obs,
             "_final_obs": done.copy(),

@@ -20,7 +20,16 @@ except ImportError as e:  # pragma: no cover - exercised only without SB3
         "TruckTrailerVecEnv needs stable-baselines3: pip install 'truck-env[sb3]'"
     ) from e
 
-from truck_env.config import OBS_BOUND, OUTCOMES, Params, _choice, parse_state
+from truck_env.config import (
+    OBS_BOUND,
+    OUTCOMES,
+    Params,
+    _choice,
+    info_params,
+    parse_start,
+    parse_state,
+    reset_options,
+)
 from truck_env.vector import DOCKED, Core, core_seed
 
 __all__ = ["TruckTrailerVecEnv"]
@@ -101,6 +110,13 @@ class TruckTrailerVecEnv(VecEnv):
     episode's info. The constructor takes plain arguments (``num_envs`` and those of
     ``TruckTrailerEnv``), so ``functools.partial(TruckTrailerVecEnv, ...)`` pickles.
 
+    The options ``start``, ``randomize``, ``obs_noise`` and ``steer_rate`` are
+    ``TruckTrailerEnv``'s (see its docstring), per sub-env as there; with ``randomize`` every
+    info (and ``reset_infos``) carries the sub-env's ``v``, ``cab_length`` and
+    ``trailer_length`` (a terminal info: the ended episode's). ``set_options({"start": box})``
+    before ``reset()`` draws the new episodes from ``box``: as for ``"state"``, give it to every
+    sub-env or none (the same box for all; it applies to that reset only).
+
     ``get_attr``/``set_attr``/``env_method`` honour ``indices``: each sub-env has its own
     ``state()``, ``steps``, ``outcome``, ``render()``, ``get_wrapper_attr``,
     ``set_wrapper_attr`` and the attributes ``set_attr`` gives it (kept per sub-env); the
@@ -123,12 +139,17 @@ class TruckTrailerVecEnv(VecEnv):
         y_max: float = 300.0,
         render_mode: str | None = None,
         flc_c: Any = None,
+        start: str | Mapping[str, Any] = "random",
+        randomize: Mapping[str, Any] | None = None,
+        obs_noise: Any = None,
+        steer_rate: float | None = None,
     ):
         if render_mode is not None:
             _choice("render_mode", render_mode, ("rgb_array",))
         self._c = Core(
             num_envs, AutoresetMode.SAME_STEP, action_mode, dynamics, params, tolerance,
-            tol_x, tol_alpha, max_episode_steps, y_max, flc_c,
+            tol_x, tol_alpha, max_episode_steps, y_max, flc_c, start, randomize, obs_noise,
+            steer_rate,
         )  # fmt: skip
         self._kwargs = dict(self._c.kwargs, render_mode=render_mode)
         self.action_mode = action_mode
@@ -171,24 +192,31 @@ class TruckTrailerVecEnv(VecEnv):
     def reset(self):
         c = self._c
         self._seed_for_reset()
-        with_state = [o for o in self._options if o and "state" in o]
-        for o in self._options:
-            unknown = set(o or {}) - {"state"}
-            if unknown:
-                raise ValueError(f"unknown reset options {sorted(unknown)}: allowed ['state']")
-        states = None
+        opts = [reset_options(o) for o in self._options]
+        with_state = [o for o in opts if "state" in o]
+        with_start = [o for o in opts if "start" in o]
+        states = start = None
         if with_state:
             if len(with_state) != c.n:
                 raise ValueError("reset option 'state' must be given for every sub-env or for none")
-            states = np.ascontiguousarray(
-                [parse_state(o["state"]) for o in self._options], dtype=np.float64
-            )
-        obs, state, steps = c.reset(states)
+            states = np.ascontiguousarray([parse_state(o["state"]) for o in opts], dtype=np.float64)
+        if with_start:
+            boxes = [parse_start(o["start"], name="options.start") for o in with_start]
+            if len(with_start) != c.n or any(b != boxes[0] for b in boxes):
+                raise ValueError(
+                    "reset option 'start' must be given for every sub-env or for none, the same "
+                    "box for all"
+                )
+            start = boxes[0]
+        obs, state, steps = c.reset(states, start)
         self.reset_infos = [
             {"x": r[0], "y": r[1], "alpha": r[2], "beta": r[3], "steps": s,
              "outcome": "running"}
             for r, s in zip(state.tolist(), steps.tolist(), strict=True)
         ]  # fmt: skip
+        if c.randomized:
+            for info, p in zip(self.reset_infos, c.params().tolist(), strict=True):
+                info.update(info_params(p))
         self._reset_seeds()
         self._reset_options()
         return obs
@@ -201,6 +229,7 @@ class TruckTrailerVecEnv(VecEnv):
         if not c.started:
             raise RuntimeError("call reset() before step()")
         actions, self._actions = self._actions, None
+        before = c.params().tolist() if c.randomized else None
         obs, rewards, terminated, truncated, codes, state, steps, n_done, fo, fs, fsn = c.step(
             actions
         )
@@ -210,6 +239,9 @@ class TruckTrailerVecEnv(VecEnv):
              "outcome": "running", "TimeLimit.truncated": False}
             for r, s in zip(state.tolist(), steps.tolist(), strict=True)
         ]  # fmt: skip
+        if before is not None:
+            for info, p in zip(infos, c.params().tolist(), strict=True):
+                info.update(info_params(p))
         for i in np.flatnonzero(dones).tolist() if n_done else ():
             reset_info = infos[i]
             del reset_info["TimeLimit.truncated"]
@@ -223,6 +255,8 @@ class TruckTrailerVecEnv(VecEnv):
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
                 "terminal_observation": fo[i].copy(),
             }  # fmt: skip
+            if before is not None:
+                infos[i].update(info_params(before[i]))
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
