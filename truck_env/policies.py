@@ -16,6 +16,7 @@ All take single observations of shape (4,) or batches (n, 4) and return actions 
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -56,14 +57,23 @@ class _FuzzyPolicy:
         action_mode: str,
         flc_c_fll: str | None = None,
         record_paths: bool = False,
+        seeds: Sequence[int] | None = None,
     ):
         """Whole episodes of this policy in Rust, one from every case (``(n, 4)``, degrees):
         ``(outcome codes, steps, final states (n, 4), path lengths, paths or None)``, exactly
         what stepping a ``TruckTrailerVectorEnv`` with ``predict`` gives (see
-        ``truck_env.evaluation.runner``). ``flc_c_fll``: the env's inner FLC_C (FLL text)."""
+        ``truck_env.evaluation.runner``). ``flc_c_fll``: the env's inner FLC_C (FLL text).
+        ``seeds``: case i's core seed (its observation noise, its randomised rig), as
+        ``Batch.seed``; None: 0 for all."""
         cases = np.ascontiguousarray(np.asarray(cases, dtype=np.float64).reshape(-1, 4))
         return self._core.run_episodes(
-            config, cases, action_mode, self._output, flc_c_fll, record_paths
+            config,
+            cases,
+            action_mode,
+            self._output,
+            flc_c_fll,
+            record_paths,
+            seeds=None if seeds is None else [int(s) for s in seeds],
         )
 
     def __reduce__(self):

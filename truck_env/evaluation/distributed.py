@@ -56,9 +56,16 @@ def evaluate_distributed(
     backend: str = "auto",
     address: str | None = None,
     shards: int | None = None,
+    params: Any = None,
+    obs_noise: Any = None,
+    steer_rate: float | None = None,
+    noise_seed: int = 0,
 ) -> dict[str, Any]:
     """``evaluate.evaluate`` with the episodes run in Ray tasks: the same arguments, the same
-    report. ``shards``: pieces per (policy, dynamics) pair (default: the cluster's CPUs)."""
+    report. ``shards``: pieces per (policy, dynamics) pair (default: the cluster's CPUs). The
+    perturbations (``params``, ``obs_noise``, ``steer_rate``, ``noise_seed``) are
+    ``evaluate``'s; each shard runs its cases with their suite indices (``case_offset``), so
+    the noise, and the report, are those of one process."""
 
     del progress  # no progress bar across workers
     if not policies:
@@ -67,7 +74,8 @@ def evaluate_distributed(
     for d in dyn:  # the errors evaluate gives, before anything is sent
         make_config(
             dynamics=d, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
-            max_episode_steps=max_steps,
+            max_episode_steps=max_steps, params=params, obs_noise=obs_noise,
+            steer_rate=steer_rate,
         )  # fmt: skip
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}: allowed {', '.join(BACKENDS)}")
@@ -82,9 +90,13 @@ def evaluate_distributed(
             kw = dict(
                 dynamics=d, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
                 max_steps=max_steps, record_paths=record_paths, progress=False, backend=backend,
+                params=params, obs_noise=obs_noise, steer_rate=steer_rate, noise_seed=noise_seed,
             )  # fmt: skip
             pref = ray.put(p)
-            pending[(i, d)] = [_run_shard.remote(pref, c, kw) for c in cases_ref]
+            pending[(i, d)] = [
+                _run_shard.remote(pref, c, dict(kw, case_offset=s.start))
+                for c, s in zip(cases_ref, pieces, strict=True)
+            ]
     index = {id(p): i for i, p in enumerate(policies)}
 
     def gathered(policy, _cases, *, dynamics, **_kw):
@@ -101,5 +113,6 @@ def evaluate_distributed(
     return evaluate(
         policies, suite, dynamics=dyn, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
         max_steps=max_steps, record_paths=record_paths, progress=False, backend=backend,
-        runner=gathered,
+        runner=gathered, params=params, obs_noise=obs_noise, steer_rate=steer_rate,
+        noise_seed=noise_seed,
     )  # fmt: skip

@@ -25,6 +25,19 @@ lengths and trajectories) runs in Rust with the GIL released (``FLCTPolicy.run_e
 (``tests/test_evaluate.py`` checks it). ``backend="vector"`` keeps the per-step loop for
 every policy; the report's ``config.backend`` is ``"vector"`` for both.
 
+## Perturbations (the robustness suites)
+
+``run_episodes`` and ``evaluate`` take ``params`` (the rig, ``Params`` or a mapping with
+``v``, ``cab_length``, ``trailer_length``), ``obs_noise`` (Gaussian sigmas on the observed
+state, ``TruckTrailerEnv``'s forms) and ``steer_rate`` (degrees per step), passed to the env
+(``TruckTrailerEnv``'s arguments of those names) in every backend. The noise is per case:
+case ``i`` (its index in the suite; ``case_offset`` shifts it for a shard) runs in an env whose
+core is seeded with ``truck_env.vector.core_seed(noise_seed + i)``, as
+``TruckTrailerEnv().reset(seed=noise_seed + i)`` seeds it, so its noise, and its record, do not
+depend on the batch, its size, its order, its threads or the backend (fused, vector, single).
+The report's ``config`` names the perturbations in force (``params``, ``obs_noise``,
+``steer_rate``, ``noise_seed``; keys absent when not set).
+
 ## Episode record (one per case)
 
 ``case`` (index), ``start`` ``[x, y, alpha, beta]``, ``outcome`` (docked, missed, jackknifed,
@@ -61,18 +74,27 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
 from truck_env._core import __version__
-from truck_env.config import OUTCOMES, config_from, make_config, task_kwargs
+from truck_env.config import (
+    OUTCOMES,
+    _params,
+    config_from,
+    make_config,
+    parse_obs_noise,
+    parse_steer_rate,
+    task_kwargs,
+)
 from truck_env.env import TruckTrailerEnv
 from truck_env.evaluation.policy import Policy
 from truck_env.evaluation.report import SCHEMA
 from truck_env.evaluation.stats import compare, summarize
 from truck_env.evaluation.suites import Suite
-from truck_env.vector import TruckTrailerVectorEnv
+from truck_env.vector import TruckTrailerVectorEnv, core_seed
 
 #: ``run_episodes``'s backends: ``auto`` (fused for a policy with a Rust-side controller, else
 #: vector), ``fused`` (whole episodes in Rust), ``vector`` (one vector-env step per call),
@@ -137,9 +159,16 @@ def run_episodes(
     record_paths: bool = False,
     progress: bool | None = None,
     backend: str = "auto",
+    params: Any = None,
+    obs_noise: Any = None,
+    steer_rate: float | None = None,
+    noise_seed: int = 0,
+    case_offset: int = 0,
 ) -> tuple[list[dict[str, Any]], list[np.ndarray] | None]:
     """Runs ``policy`` once from every case; returns the episode records (in case order) and,
-    with ``record_paths``, each episode's rear trajectory as an ``(steps + 1, 2)`` array."""
+    with ``record_paths``, each episode's rear trajectory as an ``(steps + 1, 2)`` array.
+    ``params``, ``obs_noise``, ``steer_rate``: the env's (see the module's Perturbations);
+    case ``i``'s core seed is ``core_seed(noise_seed + case_offset + i)``."""
     cases = np.ascontiguousarray(np.asarray(cases, dtype=np.float64).reshape(-1, 4))
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}: allowed {', '.join(BACKENDS)}")
@@ -159,22 +188,29 @@ def run_episodes(
         max_episode_steps=max_steps,
         **policy.env_kwargs,
     )
+    for name, value in (("params", params), ("obs_noise", obs_noise), ("steer_rate", steer_rate)):
+        if value is not None:
+            kw[name] = value
+    for name, value in (("noise_seed", noise_seed), ("case_offset", case_offset)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+            raise ValueError(f"invalid {name} = {value!r}: allowed an integer >= 0")
+    seeds = [int(noise_seed) + int(case_offset) + i for i in range(len(cases))]
     bar = _progress(len(cases), f"{policy.name} ({dynamics})", progress)
     try:
         if fused:
-            return _run_fused(policy, cases, kw, record_paths, bar)
+            return _run_fused(policy, cases, kw, record_paths, bar, seeds)
         if use_vector:
-            return _run_vector(policy, cases, kw, record_paths, bar)
-        return _run_single(policy, cases, kw, record_paths, bar)
+            return _run_vector(policy, cases, kw, record_paths, bar, seeds)
+        return _run_single(policy, cases, kw, record_paths, bar, seeds)
     finally:
         if bar is not None:
             bar.close()
 
 
-def _run_vector(policy, cases, kw, record_paths, bar):
+def _run_vector(policy, cases, kw, record_paths, bar, seeds):
     n = len(cases)
     env = TruckTrailerVectorEnv(n, **kw)
-    obs, info = env.reset(options={"state": cases})
+    obs, info = env.reset(seed=seeds, options={"state": cases})
     x, y = info["x"].copy(), info["y"].copy()
     done = np.zeros(n, dtype=bool)
     outcome = np.empty(n, dtype=object)
@@ -211,11 +247,16 @@ def _run_vector(policy, cases, kw, record_paths, bar):
     return records, paths
 
 
-def _run_fused(policy, cases, kw, record_paths, bar):
+def _run_fused(policy, cases, kw, record_paths, bar, seeds):
     # The vector env's own defaults for what ``kw`` leaves out.
     kwargs = task_kwargs(**{"params": None, "y_max": 300.0, "flc_c": None, **kw})
     codes, steps, final, path, paths = policy.rust.run_episodes(
-        config_from(kwargs), cases, kwargs["action_mode"], kwargs["flc_c"], record_paths
+        config_from(kwargs),
+        cases,
+        kwargs["action_mode"],
+        kwargs["flc_c"],
+        record_paths,
+        seeds=[core_seed(s) for s in seeds],
     )
     if bar is not None:
         bar.update(len(cases))
@@ -227,11 +268,11 @@ def _run_fused(policy, cases, kw, record_paths, bar):
     return records, paths
 
 
-def _run_single(policy, cases, kw, record_paths, bar):
+def _run_single(policy, cases, kw, record_paths, bar, seeds):
     envs = [TruckTrailerEnv(**kw) for _ in cases]
     obs_list, records, paths, pos, length = [], [None] * len(cases), [None] * len(cases), [], []
-    for env, s in zip(envs, cases, strict=True):
-        o, info = env.reset(options={"state": tuple(float(v) for v in s)})
+    for env, s, seed in zip(envs, cases, seeds, strict=True):
+        o, info = env.reset(seed=seed, options={"state": tuple(float(v) for v in s)})
         obs_list.append(o)
         pos.append([(info["x"], info["y"])])
         length.append(0.0)
@@ -275,11 +316,16 @@ def evaluate(
     progress: bool | None = None,
     backend: str = "auto",
     runner: Callable[..., Any] | None = None,
+    params: Any = None,
+    obs_noise: Any = None,
+    steer_rate: float | None = None,
+    noise_seed: int = 0,
 ) -> dict[str, Any]:
     """Runs every policy under every dynamics over ``suite``; returns the JSON report (with
     a private ``_paths`` entry per result when ``record_paths``). ``runner`` replaces
     ``run_episodes`` (same signature; ``evaluation.distributed.evaluate_distributed`` uses
-    it)."""
+    it). ``params``, ``obs_noise``, ``steer_rate``, ``noise_seed``: the perturbations (see
+    the module's Perturbations), the same for every policy."""
     if not policies:
         raise ValueError("no policies to evaluate")
     dyn = list(dict.fromkeys(dynamics))
@@ -291,7 +337,22 @@ def evaluate(
             tol_x=tol_x,
             tol_alpha=tol_alpha,
             max_episode_steps=max_steps,
+            params=params,
+            obs_noise=obs_noise,
+            steer_rate=steer_rate,
         )
+    perturb: dict[str, Any] = {}
+    if params is not None:
+        perturb["params"] = asdict(_params(params))
+    if parse_obs_noise(obs_noise) is not None:
+        perturb["obs_noise"] = list(parse_obs_noise(obs_noise))
+        perturb["noise_seed"] = int(noise_seed)
+    if parse_steer_rate(steer_rate) is not None:
+        perturb["steer_rate"] = parse_steer_rate(steer_rate)
+    # Only the perturbations in force go to the runner (a custom one need not know them).
+    extra = {k: v for k, v in perturb.items() if k != "params"}
+    if params is not None:
+        extra["params"] = params
     results = []
     for d in dyn:
         for p in policies:
@@ -306,6 +367,7 @@ def evaluate(
                 record_paths=record_paths,
                 progress=progress,
                 backend=backend,
+                **extra,
             )
             entry = {
                 "name": p.name,
@@ -334,6 +396,7 @@ def evaluate(
             "max_steps": max_steps,
             "backend": "single" if backend == "single" else "vector",
             "truck_env_version": __version__,
+            **perturb,
         },
         "policies": results,
         "comparisons": comparisons,
