@@ -359,7 +359,7 @@ mod tests {
                 2.0,
                 f64::MIN_POSITIVE,
                 1.0 / (1u64 << 53) as f64,
-                0.7071067811865476,
+                std::f64::consts::FRAC_1_SQRT_2,
             ])
         {
             assert!(ulps(ln(x), x.ln()) <= 1, "{x}: {} vs {}", ln(x), x.ln());

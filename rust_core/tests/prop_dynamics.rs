@@ -8,7 +8,9 @@
 //! - the outcome is `Running` until the episode ends, then exactly one of the five endings,
 //!   and stepping a finished episode is an error that changes nothing;
 //! - the same seed gives the same trajectory, bit for bit;
-//! - a snapshot restored into another episode continues identically (steps and resets).
+//! - a snapshot restored into another episode continues identically (steps and resets);
+//! - with the options on (randomised rig, observation noise, steering rate limit): the rig
+//!   drawn in its ranges, the steering within the rate, the noise changing only observations.
 //!
 //! `dynamics::step` alone: any finite state (even far outside the workspace) and any finite
 //! steering angle give a finite state with a wrapped `alpha`; inside an episode's range,
@@ -493,6 +495,89 @@ fn wrap_angle_near_is_wrap_angle_bit_for_bit_inside_two_pi() {
         .run(&(-TAU..TAU), |a| {
             prop_assume!(a.abs() < TAU);
             prop_assert_eq!(wrap_angle_near(a).to_bits(), wrap_angle(a).to_bits());
+            Ok(())
+        })
+        .unwrap();
+}
+
+/// A configuration with the options on: a randomised rig keeping `v <= cab_length` for every
+/// draw, observation noise, a steering rate limit.
+fn options_config() -> impl Strategy<Value = TaskConfig> {
+    (
+        config(),
+        (1e-3f64..=50.0, 1.0f64..=3.0, 1e-3f64..=1.0, 1e-3f64..=1.0),
+        (1e-3f64..=50.0, 1.0f64..=3.0),
+        prop::array::uniform4(0.0f64..=20.0),
+        prop::option::of(1e-3f64..=60.0),
+    )
+        .prop_map(
+            |(cfg, (cab_lo, cab_f, v_f, v_g), (t_lo, t_f), noise, rate)| {
+                let v_hi = cab_lo * v_f;
+                TaskConfig {
+                    randomize: truck_core::task::Randomize {
+                        v: Some(((v_hi * v_g).max(1e-300), v_hi.max(1e-300))),
+                        cab_length: Some((cab_lo, cab_lo * cab_f)),
+                        trailer_length: Some((t_lo, t_lo * t_f)),
+                    },
+                    obs_noise: noise,
+                    steer_rate_deg: rate,
+                    ..cfg
+                }
+            },
+        )
+}
+
+/// With the options on: the rig drawn inside its ranges and valid, the applied steering
+/// within the rate of the previous step's, observations finite and inside [-2, 2], and the
+/// same trajectory (states, rewards, outcomes) as without the noise.
+#[test]
+fn options_keep_their_invariants() {
+    let strategy = (
+        options_config(),
+        mode(),
+        any::<u64>(),
+        prop::collection::vec(action(), 1..200),
+    );
+    runner(CASES)
+        .run(&strategy, |(cfg, mode, seed, actions)| {
+            let mut e = episode(cfg, mode);
+            let quiet = TaskConfig {
+                obs_noise: [0.0; 4],
+                ..cfg
+            };
+            let mut q = episode(quiet, mode);
+            e.seed(seed);
+            q.seed(seed);
+            for _ in 0..3 {
+                prop_assert_eq!(e.reset_random(), q.reset_random());
+                let p = *e.params();
+                prop_assert_eq!(p, *q.params());
+                let r = cfg.randomize;
+                for (v, range) in [
+                    (p.v, r.v),
+                    (p.cab_length, r.cab_length),
+                    (p.trailer_length, r.trailer_length),
+                ] {
+                    let (lo, hi) = range.unwrap();
+                    prop_assert!(lo <= v && v <= hi, "{v} not in [{lo}, {hi}]");
+                }
+                prop_assert!(p.validate().is_ok(), "{p:?}");
+                let mut prev = 0.0f64;
+                for &a in &actions {
+                    let got = e.step(a).unwrap();
+                    prop_assert_eq!(got, q.step(a).unwrap());
+                    prop_assert_eq!(e.state(), q.state());
+                    let o = e.obs();
+                    prop_assert!(o.iter().all(|v| v.is_finite() && v.abs() <= OBS_BOUND));
+                    if let Some(rate) = cfg.steer_rate_deg {
+                        prop_assert!((got.theta_deg - prev).abs() <= rate * (1.0 + 1e-12));
+                    }
+                    prev = got.theta_deg;
+                    if got.outcome.is_done() {
+                        break;
+                    }
+                }
+            }
             Ok(())
         })
         .unwrap();
