@@ -506,3 +506,24 @@ def test_docstrings_name_the_options():
     from truck_env.integrations import sb3
 
     assert "steer_rate" in sb3.TruckTrailerVecEnv.__doc__
+
+
+def test_restoring_a_corrupt_options_state_is_refused():
+    env = TruckTrailerEnv(randomize=RANDOMIZE, obs_noise=1.0, steer_rate=2.0)
+    env.reset(seed=0)
+    snap = env._core.snapshot()
+    extras = snap[-1]
+    for bad in (
+        (0.0, *extras[1:]),  # v = 0
+        (3.0, *extras[1:]),  # v > cab_length
+        (*extras[:3], float("nan"), *extras[4:]),  # the last steering angle
+    ):
+        with pytest.raises(ValueError, match=r"cannot restore state"):
+            env._core.restore((*snap[:-1], bad))
+    assert env._core.snapshot() == snap  # refused: nothing changed
+    vec = TruckTrailerVectorEnv(2, obs_noise=1.0)
+    vec.reset(seed=0)
+    plain = TruckTrailerVectorEnv(2)
+    plain.reset(seed=0)
+    with pytest.raises(ValueError, match=r"with these options"):
+        vec._c.batch.restore(plain._c.batch.snapshot())
