@@ -108,6 +108,22 @@ def test_eval_ray_equals_local(ray_local):
         assert a["episodes"] == b["episodes"]
 
 
+def test_eval_ray_with_perturbations_equals_local(ray_local):
+    """Each shard seeds its cases' noise by their suite index: the same report as one
+    process, whatever the split."""
+    from truck_env.evaluation.distributed import evaluate_distributed
+
+    suite = make_suite("grid")
+    pols = resolve_policies(["fuzzy"])
+    kw = dict(obs_noise={"x": 2.0, "alpha": 4.0}, steer_rate=4.0, params={"trailer_length": 6.0})
+    local = evaluate(pols, suite, progress=False, noise_seed=3, **kw)
+    dist = evaluate_distributed(pols, suite, shards=3, noise_seed=3, **kw)
+    assert dist == local
+    assert local["config"]["obs_noise"] == [2.0, 0.0, 4.0, 0.0]
+    other = evaluate(pols, suite, progress=False, noise_seed=4, **kw)
+    assert local["policies"][0]["episodes"] != other["policies"][0]["episodes"]
+
+
 def test_eval_ray_cli(ray_local, tmp_path, capsys):
     from truck_env.cli import main
 
