@@ -276,8 +276,8 @@ class TruckTrailerVectorEnv(VectorEnv):
     ``start``, ``randomize``, ``obs_noise`` and ``steer_rate`` act on every sub-env as on a
     ``TruckTrailerEnv``, drawn from each sub-env's own generators, so sub-env ``i`` is still
     the single env seeded alike, bit for bit. With ``randomize``, ``obs_noise`` or
-    ``steer_rate`` on, the core steps every sub-env with its scalar code (the vectorised
-    kernel and the threads serve the batches without them).
+    ``steer_rate`` on, the core steps every sub-env with its scalar code (the vectorised pass
+    serves the batches without them; the threads serve both).
     ``reset(options={"start": box})`` draws the new episode of **every** sub-env from ``box``
     (Gymnasium style: ``reset`` resets all sub-envs); the autoresets that follow draw from the
     constructor's ``start`` again.

@@ -8,8 +8,8 @@ use super::{Autoreset, Outputs};
 use crate::control::{controls, ActionMode, SetpointTracker, MAX_ANGLE_DEG};
 use crate::dynamics::{step_in_range, Model, State};
 use crate::task::{
-    judge, observe, potential, reward, sample_state, start_of_step, terminal_bonus, Outcome,
-    TaskConfig, OBS_DIM,
+    judge, observe, potential, reward, sample_state, start_of_step, terminal_bonus, Extras,
+    Outcome, TaskConfig, OBS_DIM,
 };
 
 /// Per-env state of a batch, one slice per field. Split recursively for threads.
@@ -23,6 +23,8 @@ pub(super) struct Lanes<'a> {
     pub(super) steps: &'a mut [u32],
     pub(super) outcome: &'a mut [Outcome],
     pub(super) rng: &'a mut [ChaCha8Rng],
+    /// Per env when an option is on (then every env takes `run_scalar`), else empty.
+    pub(super) extras: &'a mut [Extras],
     pub(super) actions: &'a [f64],
     pub(super) out: Outputs<'a>,
 }
@@ -51,6 +53,11 @@ impl<'a> Lanes<'a> {
         let (s0, s1) = self.steps.split_at_mut(at);
         let (o0, o1) = self.outcome.split_at_mut(at);
         let (r0, r1) = self.rng.split_at_mut(at);
+        let (e0, e1) = if self.extras.is_empty() {
+            (Default::default(), Default::default())
+        } else {
+            self.extras.split_at_mut(at)
+        };
         let (act0, act1) = self.actions.split_at(at);
         let out = self.out;
         let (obs0, obs1) = out.obs.split_at_mut(at * OBS_DIM);
@@ -73,6 +80,7 @@ impl<'a> Lanes<'a> {
                 steps: s0,
                 outcome: o0,
                 rng: r0,
+                extras: e0,
                 actions: act0,
                 out: Outputs {
                     obs: obs0,
@@ -96,6 +104,7 @@ impl<'a> Lanes<'a> {
                 steps: s1,
                 outcome: o1,
                 rng: r1,
+                extras: e1,
                 actions: act1,
                 out: Outputs {
                     obs: obs1,
@@ -319,8 +328,13 @@ fn vector_pass_model<const SMALL_ASIN: bool>(
 }
 
 impl Shared<'_> {
-    /// Steps every env of `l` serially, a block at a time.
+    /// Steps every env of `l` serially, a block at a time (with options on: one env at a
+    /// time, `run_scalar`).
     pub(super) fn run(&self, l: &mut Lanes<'_>) {
+        if !l.extras.is_empty() {
+            self.run_scalar(l);
+            return;
+        }
         let mut sc = Scratch::new();
         let n = l.len();
         let mut start = 0;
@@ -331,6 +345,79 @@ impl Shared<'_> {
             self.commit(l, start, m, &sc);
             self.write_extras(l, start, m);
             start += m;
+        }
+    }
+
+    /// The step with options on (actions validated by the caller): every env exactly as
+    /// `Episode::step` (`Extras::advance`, the step limit, the reward, the noisy observation)
+    /// and `Episode::reset_random` with the autoreset, one after the other.
+    fn run_scalar(&self, l: &mut Lanes<'_>) {
+        let cfg = self.cfg;
+        let next_step = self.autoreset == Autoreset::NextStep;
+        for j in 0..l.len() {
+            let before = State {
+                x: l.x[j],
+                y: l.y[j],
+                alpha: l.alpha[j],
+                beta: l.beta[j],
+            };
+            let ex = &mut l.extras[j];
+            let (state, reward, code) = if next_step && l.outcome[j].is_done() {
+                let s = sample_state(&mut l.rng[j], &cfg.reset);
+                ex.begin(cfg, &s);
+                l.steps[j] = 0;
+                l.outcome[j] = Outcome::Running;
+                l.phi[j] = potential(&s);
+                (s, 0.0, Outcome::Running)
+            } else {
+                let action_deg = l.actions[j].clamp(-1.0, 1.0) * MAX_ANGLE_DEG;
+                let (next, mut outcome, _) =
+                    ex.advance(cfg, self.mode, self.tracker, &before, action_deg);
+                let steps = l.steps[j] + 1;
+                if outcome == Outcome::Running && steps >= cfg.max_steps {
+                    outcome = Outcome::Truncated;
+                }
+                let phi = potential(&next);
+                let reward = phi - l.phi[j] + terminal_bonus(outcome);
+                let obs = ex.observe_store(cfg, &next);
+                if !next_step && outcome.is_done() {
+                    if let Some(fo) = l.out.final_obs.as_deref_mut() {
+                        fo[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&obs);
+                    }
+                    if let Some(fs) = l.out.final_state_deg.as_deref_mut() {
+                        fs[j * 4..j * 4 + 4].copy_from_slice(&next.to_degrees());
+                    }
+                    if let Some(fsn) = l.out.final_steps.as_deref_mut() {
+                        fsn[j] = steps as i64;
+                    }
+                    let s = sample_state(&mut l.rng[j], &cfg.reset);
+                    ex.begin(cfg, &s);
+                    l.steps[j] = 0;
+                    l.outcome[j] = Outcome::Running;
+                    l.phi[j] = potential(&s);
+                    (s, reward, outcome)
+                } else {
+                    l.steps[j] = steps;
+                    l.outcome[j] = outcome;
+                    l.phi[j] = phi;
+                    (next, reward, outcome)
+                }
+            };
+            l.x[j] = state.x;
+            l.y[j] = state.y;
+            l.alpha[j] = state.alpha;
+            l.beta[j] = state.beta;
+            l.out.obs[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&l.extras[j].obs);
+            l.out.rewards[j] = reward;
+            l.out.terminated[j] = code.is_terminal();
+            l.out.truncated[j] = code == Outcome::Truncated;
+            l.out.outcomes[j] = code as u8;
+            if let Some(sd) = l.out.state_deg.as_deref_mut() {
+                sd[j * 4..j * 4 + 4].copy_from_slice(&state.to_degrees());
+            }
+            if let Some(st) = l.out.steps.as_deref_mut() {
+                st[j] = l.steps[j] as i64;
+            }
         }
     }
 

@@ -25,9 +25,9 @@
 //! With any of the options of [`crate::task::Extras`] on (a randomised rig, observation noise,
 //! a steering rate limit: [`TaskConfig::has_options`]), each env also carries its
 //! [`Extras`] and the batch steps every env with the scalar code of [`Episode::step`]
-//! (`Extras::advance`, one env after the other, no vectorised pass and no threads), so env `i`
-//! is still a single `Episode` seeded alike, bit for bit; without options nothing of this is
-//! allocated or run.
+//! (`Extras::advance`, no vectorised pass; threads and their tuner as without options), so
+//! env `i` is still a single `Episode` seeded alike, bit for bit; without options nothing of
+//! this is allocated or run.
 //!
 //! Modules: `kernel` steps the envs (a block of 64 at a time, the dynamics vectorised), `tuner`
 //! picks threaded or serial stepping for large batches, `episodes` runs whole episodes of a
@@ -42,12 +42,12 @@ use std::sync::Arc;
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 
-use crate::control::{check_tracker, ActionMode, SetpointTracker, MAX_ANGLE_DEG};
+use crate::control::{check_tracker, ActionMode, SetpointTracker};
 use crate::dynamics::{Params, State};
 use crate::error::{Error, Result};
 use crate::task::{
-    action_to_deg, observe, potential, sample_state, terminal_bonus, Extras, ExtrasSnapshot,
-    Outcome, ResetRange, TaskConfig, OBS_DIM,
+    action_to_deg, observe, potential, sample_state, Extras, ExtrasSnapshot, Outcome, ResetRange,
+    TaskConfig, OBS_DIM,
 };
 pub use episodes::{run_episodes, run_episodes_seeded, EpisodeRecord};
 pub use kernel::kernel_isa;
@@ -418,10 +418,6 @@ impl Batch {
                 action_to_deg(a)?;
             }
         }
-        if !self.extras.is_empty() {
-            self.step_scalar(actions, out);
-            return Ok(());
-        }
         let shared = Shared {
             cfg: &self.cfg,
             mode: self.mode,
@@ -438,81 +434,13 @@ impl Batch {
             steps: &mut self.steps,
             outcome: &mut self.outcome,
             rng: &mut self.rng,
+            extras: &mut self.extras,
             actions,
             out,
         };
         let tuner = self.autotune.then_some(&mut self.tuner);
         tuner::run(&shared, lanes, self.parallel_threshold, tuner);
         Ok(())
-    }
-
-    /// The step with options on (validated by `step`): every env exactly as `Episode::step`
-    /// and `Episode::reset_random` (with the autoreset), one after the other.
-    fn step_scalar(&mut self, actions: &[f64], out: Outputs<'_>) {
-        let cfg = self.cfg;
-        let tracker = self.tracker.as_deref();
-        let next_step = self.autoreset == Autoreset::NextStep;
-        let mut out = out;
-        for j in 0..self.len() {
-            let before = self.state(j);
-            let ex = &mut self.extras[j];
-            let (state, reward, code) = if next_step && self.outcome[j].is_done() {
-                let s = sample_state(&mut self.rng[j], &cfg.reset);
-                ex.begin(&cfg, &s);
-                self.steps[j] = 0;
-                self.outcome[j] = Outcome::Running;
-                self.phi[j] = potential(&s);
-                (s, 0.0, Outcome::Running)
-            } else {
-                let action_deg = actions[j].clamp(-1.0, 1.0) * MAX_ANGLE_DEG;
-                let (next, mut outcome, _) =
-                    ex.advance(&cfg, self.mode, tracker, &before, action_deg);
-                let steps = self.steps[j] + 1;
-                if outcome == Outcome::Running && steps >= cfg.max_steps {
-                    outcome = Outcome::Truncated;
-                }
-                let phi = potential(&next);
-                let reward = phi - self.phi[j] + terminal_bonus(outcome);
-                let obs = ex.observe_store(&cfg, &next);
-                if !next_step && outcome.is_done() {
-                    if let Some(fo) = out.final_obs.as_deref_mut() {
-                        fo[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&obs);
-                    }
-                    if let Some(fs) = out.final_state_deg.as_deref_mut() {
-                        fs[j * 4..j * 4 + 4].copy_from_slice(&next.to_degrees());
-                    }
-                    if let Some(fsn) = out.final_steps.as_deref_mut() {
-                        fsn[j] = steps as i64;
-                    }
-                    let s = sample_state(&mut self.rng[j], &cfg.reset);
-                    ex.begin(&cfg, &s);
-                    self.steps[j] = 0;
-                    self.outcome[j] = Outcome::Running;
-                    self.phi[j] = potential(&s);
-                    (s, reward, outcome)
-                } else {
-                    self.steps[j] = steps;
-                    self.outcome[j] = outcome;
-                    self.phi[j] = phi;
-                    (next, reward, outcome)
-                }
-            };
-            self.x[j] = state.x;
-            self.y[j] = state.y;
-            self.alpha[j] = state.alpha;
-            self.beta[j] = state.beta;
-            out.obs[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&self.extras[j].obs);
-            out.rewards[j] = reward;
-            out.terminated[j] = code.is_terminal();
-            out.truncated[j] = code == Outcome::Truncated;
-            out.outcomes[j] = code as u8;
-            if let Some(sd) = out.state_deg.as_deref_mut() {
-                sd[j * 4..j * 4 + 4].copy_from_slice(&state.to_degrees());
-            }
-            if let Some(st) = out.steps.as_deref_mut() {
-                st[j] = self.steps[j] as i64;
-            }
-        }
     }
 
     /// Keeps only the envs `i` with `keep[i]`, in order (their states, steps, outcomes and
@@ -710,6 +638,33 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Large enough for the threads (and the tuner's mix of threaded and serial steps).
+    #[test]
+    fn batch_with_options_threaded_equals_episodes() {
+        let c = option_cfgs()[3];
+        check_against_episodes_with(c, ActionMode::Setpoint, Autoreset::SameStep, 2048, 100);
+        check_against_episodes_with(c, ActionMode::Steer, Autoreset::NextStep, 2048, 100);
+        // Always threaded, against always serial.
+        let n = 2048;
+        let mut a = Batch::new(c, n, ActionMode::Steer, Autoreset::SameStep, None).unwrap();
+        a.seed(&(0..n as u64).collect::<Vec<_>>()).unwrap();
+        a.reset_random();
+        let mut b = a.clone();
+        a.set_parallel_threshold(usize::MAX);
+        b.set_parallel_threshold(1);
+        b.set_autotune(false);
+        let (mut ba, mut bb) = (Buf::new(n), Buf::new(n));
+        for t in 0..80 {
+            let acts: Vec<f64> = (0..n).map(|i| action(t, i)).collect();
+            a.step(&acts, ba.out()).unwrap();
+            b.step(&acts, bb.out()).unwrap();
+            assert_eq!(ba.obs, bb.obs);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&ba.fobs), bits(&bb.fobs));
+        }
+        assert_eq!(a.snapshot(), b.snapshot());
     }
 
     #[test]
