@@ -16,6 +16,8 @@ from truck_env.evaluation.html import check_html_path, write_html
 from truck_env.evaluation.plots import plot_report, record_videos
 from truck_env.evaluation.policy import SB3_ALGOS, resolve_policies
 from truck_env.evaluation.report import format_markdown, format_table, public_report
+from truck_env.evaluation.robust import NAMES as PERTURBATIONS
+from truck_env.evaluation.robust import format_robustness, robustness, select
 from truck_env.evaluation.runner import BACKENDS, evaluate
 from truck_env.evaluation.safe_model import ACTIVATIONS, parse_net_arch
 from truck_env.evaluation.suites import SUITES, load_suite_file, make_suite
@@ -106,6 +108,26 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "certified-dockable cases and the gap to the ceiling (default: the shipped labels that "
         "match the suite, dynamics, mode, tolerance and step limit)",
     )
+    t.add_argument(
+        "--robust",
+        action="store_true",
+        help="also run every case under each robustness perturbation (perturbed rigs, "
+        "observation noise, a steering rate limit) and report success per perturbation",
+    )
+    t.add_argument(
+        "--perturbation",
+        action="append",
+        choices=PERTURBATIONS,
+        metavar="NAME",
+        help=f"with --robust: only these perturbations ({', '.join(PERTURBATIONS)}); repeatable",
+    )
+    t.add_argument(
+        "--noise-seed",
+        type=int,
+        default=0,
+        metavar="S",
+        help="with --robust: seed of the observation noise (0)",
+    )
     o = e.add_argument_group("output")
     o.add_argument("--json", metavar="PATH", help="write the JSON report (truck-env/eval/1)")
     o.add_argument("--markdown", metavar="PATH", help="write a Markdown summary")
@@ -172,6 +194,8 @@ def _check_args(args: argparse.Namespace) -> None:
             if v is not None:
                 raise ValueError(f"{flag} needs --baseline")
     gates.check_thresholds(0.05 if args.alpha is None else args.alpha, args.max_drop)
+    if args.perturbation and not args.robust:
+        raise ValueError("--perturbation needs --robust")
     if not args.safe_load:
         for flag, v in (("--net-arch", args.net_arch), ("--activation", args.activation)):
             if v is not None:
@@ -271,6 +295,22 @@ def run(args: argparse.Namespace) -> int:
     ceiling = lab.report_ceiling(report, suite, labels)
     if ceiling is not None:
         report["ceiling"] = ceiling
+    if args.robust:
+        report["robustness"] = robustness(
+            report,
+            policies,
+            suite,
+            evaluate=run,
+            perturbations=select(args.perturbation),
+            noise_seed=args.noise_seed,
+            dynamics=dyn,
+            tolerance=args.tolerance,
+            tol_x=args.tol_x,
+            tol_alpha=args.tol_alpha,
+            max_steps=args.max_steps,
+            progress=False if args.no_progress else None,
+            backend=args.backend,
+        )
     public = public_report(report)
     result = None
     if baseline is not None:
@@ -286,6 +326,9 @@ def run(args: argparse.Namespace) -> int:
     if ceiling is not None:
         print()
         print(lab.format_ceiling(ceiling))
+    if "robustness" in report:
+        print()
+        print(format_robustness(report["robustness"], report))
     if result is not None:
         print()
         print(gates.format_gate(result))
