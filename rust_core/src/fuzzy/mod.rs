@@ -10,7 +10,10 @@
 //! - rules are conjunctions `if a is T1 and b is T2 ... then out is T`; AND = min,
 //!   implication = min, aggregation = max;
 //! - the centroid is computed **exactly** on the piecewise-linear aggregate over the output
-//!   variable's range (see [`centroid`]); there is no sampling grid;
+//!   variable's range (see [`centroid`]); there is no sampling grid. Engines with the common
+//!   structure (at most two output terms over any point, few terms per input point: the
+//!   shipped FLC_C and FLC_T) take a compiled fast path with the centroid in closed form,
+//!   within 1e-12 of the output range of the general path's (see `fast.rs`);
 //! - inputs outside a variable's range are clamped to it;
 //! - if no rule fires (or the fired consequents have no area inside the output range), the
 //!   output is the output variable's `default` if it is finite, else the midpoint of the output
@@ -25,6 +28,7 @@
 //! `Engine` holds no interior mutability: it is `Send + Sync` and can be shared by threads.
 
 pub mod centroid;
+mod fast;
 mod fll;
 
 use crate::error::{Error, Result};
@@ -405,6 +409,13 @@ struct Compiled {
     free_rules: Vec<u16>,
     /// Per rule: its range in `ante`.
     rule_start: Vec<u32>,
+    /// Per input: the candidate-term table if its terms overlap at most three at a time
+    /// (`fast::SparseInput`; same bits), else `None` (every term is evaluated).
+    sparse: Vec<Option<fast::SparseInput>>,
+    /// The closed-form centroid, if the output terms have the structure it needs.
+    fast_out: Option<fast::FastOutput>,
+    /// The direct path (every input sparse, closed-form output, small tables).
+    direct: Option<fast::Direct>,
 }
 
 /// Engines with at most this many output terms and input terms take the small-scratch path
@@ -542,7 +553,31 @@ impl Engine {
                 free_rules.push(r as u16);
             }
         }
+        let sparse: Vec<Option<fast::SparseInput>> = cin
+            .iter()
+            .map(|&(_, _, start, end)| fast::SparseInput::new(&in_points[start..end], start))
+            .collect();
+        let out_points: Vec<[f64; 4]> = output.terms.iter().map(|t| t.shape.points()).collect();
+        let fast_out = fast::FastOutput::new(&out_points, output.range.0, output.range.1);
+        let direct = fast_out.as_ref().and_then(|fo| {
+            let rules: Vec<(Vec<(usize, usize)>, usize)> = rule_block
+                .rules
+                .iter()
+                .map(|r| {
+                    let ante = r
+                        .antecedents
+                        .iter()
+                        .map(|&(vi, ti)| (vi, first_term[vi] + ti))
+                        .collect();
+                    (ante, r.consequent)
+                })
+                .collect();
+            fast::Direct::new(&sparse, &rules, fo)
+        });
         let compiled = Compiled {
+            sparse,
+            fast_out,
+            direct,
             inputs: cin,
             in_points,
             ante,
@@ -551,7 +586,7 @@ impl Engine {
             pivot_rules,
             free_rules,
             rule_start,
-            out_points: output.terms.iter().map(|t| t.shape.points()).collect(),
+            out_points,
             out_range: output.range,
             fallback: output.fallback(),
         };
@@ -645,29 +680,114 @@ impl Engine {
     /// membership 0 in every term.
     ///
     /// Engines of at most 8 output terms and 32 input terms (the paper's controllers and
-    /// most hand-written ones) take a fast path with the same arithmetic in the same order,
-    /// so the same bits: small scratch arrays, and only the rules that can fire (those on a
-    /// firing term of the first input, plus the rules not on the first input) evaluated;
-    /// a rule that cannot fire has strength 0 and changes no clip level.
+    /// most hand-written ones) take a fast path: small scratch arrays, only the terms that
+    /// can be positive (a lookup by cell, for inputs whose terms overlap at most three at a
+    /// time) and only the rules that can fire (those on a firing term of the first input,
+    /// plus the rules not on the first input) evaluated; a rule that cannot fire has
+    /// strength 0 and changes no clip level. Up to there the arithmetic is the general
+    /// path's, so are the clip levels' bits. If the output terms overlap at most two at a
+    /// time, the centroid is then taken in closed form (`fast::FastOutput`): the same
+    /// exact centroid with other rounding, within 1e-12 of the output range of the general
+    /// path's; with every input sparse too, a table by input cells gives the rules and the
+    /// consequents directly (`fast::Direct`). Every caller (`FlcC`, `FlcT`, `Episode`,
+    /// `Batch`, the fused runs, `infer_block`) goes through here, so they agree bit for
+    /// bit.
     #[inline]
     pub fn infer_unchecked(&self, inputs: &[f64]) -> Inference {
-        let c = &self.compiled;
-        if c.out_points.len() <= SMALL_OUT && c.in_points.len() <= SMALL_IN {
-            self.infer_small(inputs)
+        if let Some(value) = self.infer_direct(inputs) {
+            return Inference { value, fired: true };
+        }
+        if self.is_small() {
+            self.infer_small::<true>(inputs)
         } else {
             self.infer_general(inputs)
         }
     }
 
+    /// [`Engine::infer_unchecked`] for a block of `out.len()` rows: `inputs` is `n x k`
+    /// row-major (`k` = the number of input variables, `n = out.len()`); `out[r]` gets row
+    /// `r`'s value (the fallback if nothing fired, as [`Inference::value`]). The same bits
+    /// as `infer_unchecked` row by row; the path is chosen once per block. No allocation.
+    ///
+    /// # Panics
+    /// If `inputs.len() != out.len() * k`.
+    pub fn infer_block(&self, inputs: &[f64], out: &mut [f64]) {
+        let k = self.inputs.len();
+        assert_eq!(
+            inputs.len(),
+            out.len() * k,
+            "infer_block: {} inputs for {} rows of {k}",
+            inputs.len(),
+            out.len()
+        );
+        if self.compiled.direct.is_some() {
+            for (row, o) in inputs.chunks_exact(k).zip(out.iter_mut()) {
+                *o = match self.infer_direct(row) {
+                    Some(v) => v,
+                    None => self.infer_small::<true>(row).value,
+                };
+            }
+        } else if self.is_small() {
+            for (row, o) in inputs.chunks_exact(k).zip(out.iter_mut()) {
+                *o = self.infer_small::<true>(row).value;
+            }
+        } else {
+            for (row, o) in inputs.chunks_exact(k).zip(out.iter_mut()) {
+                *o = self.infer_general(row).value;
+            }
+        }
+    }
+
+    /// The direct path's centroid, if the engine has it and the row's aggregate has an area
+    /// (see `fast::Direct`).
+    #[inline(always)]
+    fn infer_direct(&self, inputs: &[f64]) -> Option<f64> {
+        let c = &self.compiled;
+        let d = c.direct.as_ref()?;
+        let fo = c.fast_out.as_ref()?;
+        d.infer(&c.sparse, &c.inputs, &c.in_points, fo, inputs)
+    }
+
+    #[inline(always)]
+    fn is_small(&self) -> bool {
+        let c = &self.compiled;
+        c.out_points.len() <= SMALL_OUT && c.in_points.len() <= SMALL_IN
+    }
+
     /// The fast path of [`Engine::infer_unchecked`] (see there).
     #[inline]
-    fn infer_small(&self, inputs: &[f64]) -> Inference {
+    fn infer_small<const CLOSED: bool>(&self, inputs: &[f64]) -> Inference {
         let c = &self.compiled;
         let mut mu = [0.0f64; SMALL_IN];
+        // Input 0's candidate terms (local indices), or all of them.
+        let mut pivot = [fast::NONE; SMALL_IN];
+        let mut n_pivot = 0usize;
         for (i, &(lo, hi, start, end)) in c.inputs.iter().enumerate() {
             let x = inputs[i].clamp(lo, hi);
-            for (m, p) in mu[start..end].iter_mut().zip(&c.in_points[start..end]) {
-                *m = membership(p, x);
+            match &c.sparse[i] {
+                Some(sp) => {
+                    for &t in sp.cands(x) {
+                        if t != fast::NONE {
+                            let t = t as usize;
+                            mu[t] = membership(&c.in_points[t], x);
+                            if i == 0 {
+                                pivot[n_pivot] = t as u16;
+                                n_pivot += 1;
+                            }
+                        }
+                    }
+                }
+                None => {
+                    for (m, p) in mu[start..end].iter_mut().zip(&c.in_points[start..end]) {
+                        *m = membership(p, x);
+                    }
+                    if i == 0 {
+                        for t in start..end {
+                            pivot[n_pivot] = t as u16;
+                            n_pivot += 1;
+                        }
+                    }
+                }
             }
         }
         let mut heights = [0.0f64; SMALL_OUT];
@@ -682,16 +802,22 @@ impl Engine {
                 heights[t] = s;
             }
         };
-        let (_, _, p0, p1) = c.inputs[0];
-        for (t, rules) in c.pivot_rules.iter().enumerate().take(p1 - p0) {
-            if mu[p0 + t] > 0.0 {
-                for &r in rules {
+        // Input 0 starts at global term 0: its candidates index `pivot_rules` directly.
+        for &t in &pivot[..n_pivot] {
+            let t = t as usize;
+            if mu[t] > 0.0 {
+                for &r in &c.pivot_rules[t] {
                     fire(r);
                 }
             }
         }
         for &r in &c.free_rules {
             fire(r);
+        }
+        if let (true, Some(fo)) = (CLOSED, &c.fast_out) {
+            if let Some(value) = fo.centroid(&heights[..c.out_points.len()]) {
+                return Inference { value, fired: true };
+            }
         }
         // Only the terms with a positive clip level, in order: the centroid skips the others
         // anyway, so this is the same arithmetic, with scratch sized for what fired.
@@ -719,6 +845,18 @@ impl Engine {
                 value: c.fallback,
                 fired: false,
             },
+        }
+    }
+
+    /// [`Engine::infer_unchecked`] without the closed-form centroid: the general path's
+    /// bits (for the tests that say so).
+    #[inline]
+    #[doc(hidden)]
+    pub fn infer_same_bits(&self, inputs: &[f64]) -> Inference {
+        if self.is_small() {
+            self.infer_small::<false>(inputs)
+        } else {
+            self.infer_general(inputs)
         }
     }
 
@@ -1181,12 +1319,14 @@ mod tests {
         assert!(Engine::new("e", vec![a], o, &[]).is_err());
     }
 
-    /// The fast inference path (small scratch, only the rules that can fire) gives the
-    /// general path's bits: the shipped controllers (hand and tuned), an engine with rules
+    /// The same-bits fast path (small scratch, sparse memberships, only the rules that can
+    /// fire) gives the general path's bits, and `infer_unchecked` (the closed-form centroid
+    /// where the output has the structure, else that same path) is within 1e-12 of the
+    /// output range: the shipped controllers (hand and tuned), an engine with rules
     /// off the first input and a repeated antecedent, inputs past the ranges, on the term
     /// corners, and NaN.
     #[test]
-    fn fast_path_is_the_general_path_bit_for_bit() {
+    fn fast_paths_match_the_general_path() {
         // The Python package's tuned preset, when the crate sits in the repository.
         let preset = |f: &str| {
             let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../truck_env/presets/tuned/");
@@ -1279,7 +1419,7 @@ mod tests {
                         }
                     })
                     .collect();
-                let (f, g) = (e.infer_unchecked(&x), e.infer_general(&x));
+                let (f, g) = (e.infer_same_bits(&x), e.infer_general(&x));
                 assert_eq!(f.fired, g.fired, "{} at {x:?}", e.name());
                 assert_eq!(
                     f.value.to_bits(),
@@ -1287,6 +1427,27 @@ mod tests {
                     "{} at {x:?}",
                     e.name()
                 );
+                // The closed-form centroid (engines with the structure): within 1e-12 of the
+                // output range; without it, infer_unchecked is the same-bits path.
+                let u = e.infer_unchecked(&x);
+                assert_eq!(u.fired, g.fired, "{} at {x:?}", e.name());
+                if e.compiled.fast_out.is_some() {
+                    let (lo, hi) = e.output().range();
+                    assert!(
+                        (u.value - g.value).abs() <= 1e-12 * (hi - lo),
+                        "{} at {x:?}: {} vs {}",
+                        e.name(),
+                        u.value,
+                        g.value
+                    );
+                } else {
+                    assert_eq!(
+                        u.value.to_bits(),
+                        g.value.to_bits(),
+                        "{} at {x:?}",
+                        e.name()
+                    );
+                }
                 checked += 1;
             }
             assert_eq!(checked, 40_000);
