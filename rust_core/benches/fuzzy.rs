@@ -1,4 +1,5 @@
-//! Inference cost of the default controllers (targets: FLC_T < 1 us, FLC_C < 0.3 us).
+//! Inference cost of the default controllers (targets: FLC_T < 1 us, FLC_C < 0.3 us per
+//! call; batched and amortised, issue 16: FLC_C <= 30 ns, FLC_T <= 100 ns).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::hint::black_box;
@@ -55,7 +56,8 @@ fn bench(c: &mut Criterion) {
 
 /// Batched and amortised (the issue's targets: FLC_C <= 30 ns, FLC_T <= 100 ns per call): 1024
 /// calls per iteration through the controllers as the batch and the fused runner call them,
-/// against the general inference path on the same inputs (same bits, see the tests).
+/// through `Engine::infer_block` (the block API for the batch kernel), and the general
+/// inference path on the same inputs (within 1e-12 of the output range, see the tests).
 fn batched(c: &mut Criterion) {
     let flc_t = FlcT::default();
     let flc_c = FlcC::default();
@@ -81,6 +83,20 @@ fn batched(c: &mut Criterion) {
                 acc += fc.infer_general(&[black_box(x)]).value;
             }
             black_box(acc)
+        })
+    });
+    let mut out = vec![0.0f64; 1024];
+    g.bench_function("flc_c infer_block", |b| {
+        b.iter(|| {
+            fc.infer_block(black_box(&gammas), &mut out);
+            black_box(out.iter().sum::<f64>())
+        })
+    });
+    let rows: Vec<f64> = xs.iter().zip(&alphas).flat_map(|(&x, &a)| [x, a]).collect();
+    g.bench_function("flc_t infer_block", |b| {
+        b.iter(|| {
+            t.infer_block(black_box(&rows), &mut out);
+            black_box(out.iter().sum::<f64>())
         })
     });
     g.bench_function("flc_t beta_ref_deg", |b| {
