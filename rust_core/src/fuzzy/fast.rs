@@ -362,7 +362,7 @@ impl FastOutput {
     /// terms' supports.
     pub(super) fn new(points: &[[f64; 4]], lo: f64, hi: f64) -> Option<FastOutput> {
         // Moments of coordinates beyond this could overflow: the general path scales those.
-        let big = |v: f64| !(v.abs() <= MAX_COORD);
+        let big = |v: f64| v.is_nan() || v.abs() > MAX_COORD;
         if big(lo) || big(hi) || points.iter().flatten().any(|&v| big(v)) {
             return None;
         }
