@@ -819,6 +819,7 @@ mod tests {
                 }
             }
             assert!(worst < tol, "{}: {worst}", e.name());
+            eprintln!("{}: worst |fast - general| {worst:e}", e.name());
         }
     }
 
