@@ -273,6 +273,23 @@ pub fn grid_centroid(output: &OutputVariable, heights: &[f64], n: usize) -> Opti
     }
 }
 
+/// Area and first moment (`integral of y A(y) dy`) over `[lo, hi]` of the aggregate
+/// `A(y) = max_t min(heights[t], mu_t(y))`: the centroid's denominator and numerator, with the
+/// same arithmetic as [`centroid`]. `None` if no term is active. For sound bounds on the
+/// centroid over a box of clip levels ([`crate::infeasible::TrackerBound`]).
+pub fn area_moment_over(
+    points: &[[f64; 4]],
+    heights: &[f64],
+    lo: f64,
+    hi: f64,
+) -> Option<(f64, f64)> {
+    if points.len() <= 8 {
+        area_moment::<8, 34>(points, heights, lo, hi)
+    } else {
+        area_moment::<MAX_OUTPUT_TERMS, MAX_BREAKS>(points, heights, lo, hi)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,7 +9,8 @@ use super::config::PyTaskConfig;
 use super::convert::{py_shape, to_py};
 use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::State;
-use crate::infeasible::{self, Limits};
+use crate::fuzzy::Engine;
+use crate::infeasible::{self, Limits, Steering, TableSpec, TrackerBound, ValueTable};
 use crate::planner::{Follower, Plan, Planner, Settings};
 use crate::task::OBS_DIM;
 
@@ -17,7 +18,14 @@ use crate::task::OBS_DIM;
 #[pyclass(module = "truck_env._core", name = "Planner")]
 pub struct PyPlanner {
     follower: Follower,
+    /// The inner loop's engine (setpoint mode), for the infeasibility bound.
+    flc_c: Option<Engine>,
+    bound: std::sync::OnceLock<Option<TrackerBound>>,
+    table: std::sync::Mutex<Option<std::sync::Arc<ValueTable>>>,
 }
+
+/// `(steps, cell_alpha_deg, cell_beta_deg, piece_deg)` of a value table, from Python.
+type PySpec = (u32, f64, f64, f64);
 
 type PlanTuple<'py> = (Bound<'py, PyArray1<f64>>, &'static str, f64, u64);
 
@@ -40,6 +48,57 @@ impl PyPlanner {
             .config()
             .initial_state(x, y, a, b)
             .map_err(to_py)
+    }
+
+    /// The steering the mode can produce, for the infeasibility proofs (FLC_C's bound built
+    /// on first use).
+    fn steering(&self) -> PyResult<Steering<'_>> {
+        let Some(engine) = &self.flc_c else {
+            return Ok(Steering::Free);
+        };
+        match self.bound.get_or_init(|| TrackerBound::new(engine)) {
+            Some(b) => Ok(Steering::Setpoint(b)),
+            None => Err(PyValueError::new_err(
+                "FLC_C must have one input and one output for infeasibility proofs",
+            )),
+        }
+    }
+
+    /// The value table `spec` of the setpoint mode's proofs (the last one built is kept);
+    /// none without a spec or in steer mode.
+    fn table(
+        &self,
+        py: Python<'_>,
+        spec: Option<PySpec>,
+    ) -> PyResult<Option<std::sync::Arc<ValueTable>>> {
+        let Some((steps, cell_alpha, cell_beta, piece)) = spec else {
+            return Ok(None);
+        };
+        let spec = TableSpec {
+            steps,
+            cell_alpha,
+            cell_beta,
+            piece,
+        };
+        if !spec.is_valid() {
+            return Err(PyValueError::new_err(format!(
+                "invalid value table {spec:?}: cells of at least 0.001 degrees, at most 2e7 \
+                 of them, at most 200 steps"
+            )));
+        }
+        let steering = self.steering()?;
+        if matches!(steering, Steering::Free) {
+            return Ok(None);
+        }
+        let kept = self.table.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        if let Some(t) = kept.filter(|t| t.spec() == spec) {
+            return Ok(Some(t));
+        }
+        // Built without the lock held: the GIL is released meanwhile.
+        let cfg = *self.planner().config();
+        let t = std::sync::Arc::new(py.detach(|| ValueTable::new(&cfg, steering, spec)));
+        *self.table.lock().unwrap_or_else(|e| e.into_inner()) = Some(t.clone());
+        Ok(Some(t))
     }
 
     fn limit(&self, max_steps: Option<u32>) -> PyResult<u32> {
@@ -68,8 +127,18 @@ impl PyPlanner {
         let tracker = tracker_for(mode, flc_c_fll).map_err(to_py)?;
         let planner =
             Planner::new(config.cfg, mode, tracker, Settings { seed, budget }).map_err(to_py)?;
+        let flc_c = match mode {
+            ActionMode::Steer => None,
+            _ => Some(match flc_c_fll {
+                Some(text) => Engine::from_fll(text).map_err(to_py)?,
+                None => crate::control::default_flc_c(),
+            }),
+        };
         Ok(PyPlanner {
             follower: Follower::new(planner),
+            flc_c,
+            bound: std::sync::OnceLock::new(),
+            table: std::sync::Mutex::new(None),
         })
     }
 
@@ -145,16 +214,21 @@ impl PyPlanner {
         PyArray1::from_vec(py, out).reshape([n, 1])
     }
 
-    /// A proof (`crate::infeasible`) that no steering sequence within +-30 degrees docks from
-    /// the exact start, looking at most `depth` steps ahead and visiting at most `nodes`
-    /// nodes; `None` if none is found.
-    #[pyo3(signature = (state, depth = 8, nodes = 200000))]
+    /// A proof (`crate::infeasible`) that no action sequence of the planner's mode docks from
+    /// the exact start (steer: any steering within +-30 degrees; setpoint: FLC_C's steering
+    /// for setpoints within +-30 degrees), looking at most `depth` steps ahead and visiting at
+    /// most `nodes` nodes; `None` if none is found.
+    ///
+    /// `table`, `(steps, cell_alpha_deg, cell_beta_deg, piece_deg)`, adds the leaves of a value
+    /// table (`crate::infeasible::ValueTable`, setpoint mode only; built once and kept).
+    #[pyo3(signature = (state, depth = 8, nodes = 200000, table = None))]
     fn prove_infeasible(
         &self,
         py: Python<'_>,
         state: (f64, f64, f64, f64),
         depth: u32,
         nodes: u64,
+        table: Option<PySpec>,
     ) -> PyResult<Option<String>> {
         let s = self.start(state)?;
         let cfg = *self.planner().config();
@@ -163,19 +237,26 @@ impl PyPlanner {
             nodes,
             ..Limits::default()
         };
-        Ok(py.detach(|| infeasible::prove(&cfg, &s, lim)))
+        let steering = self.steering()?;
+        let table = self.table(py, table)?;
+        Ok(py.detach(|| infeasible::prove_with(&cfg, &s, lim, steering, table.as_deref())))
     }
 
-    /// Rechecks an infeasibility proof from the exact start.
+    /// Rechecks an infeasibility proof from the exact start, under the planner's mode (and
+    /// the value table `table`, as for `prove_infeasible`).
+    #[pyo3(signature = (state, proof, table = None))]
     fn check_infeasible(
         &self,
         py: Python<'_>,
         state: (f64, f64, f64, f64),
         proof: &str,
+        table: Option<PySpec>,
     ) -> PyResult<bool> {
         let s = self.start(state)?;
         let cfg = *self.planner().config();
-        Ok(py.detach(|| infeasible::check(&cfg, &s, proof)))
+        let steering = self.steering()?;
+        let table = self.table(py, table)?;
+        Ok(py.detach(|| infeasible::check_with(&cfg, &s, proof, steering, table.as_deref())))
     }
 
     /// Forgets the plans being followed.
