@@ -198,6 +198,67 @@ def test_infeasibility_proofs_are_found_rechecked_and_refused_when_wrong(tmp_pat
     assert err == ["truck-env: case 0: the infeasibility proof does not hold"]
 
 
+#: A coarse value table (builds in well under a second; the shipped one is finer).
+COARSE = {"steps": 12, "cell_alpha": 0.5, "cell_beta": 1.0, "piece": 2.0}
+COARSE_ARGS = (12, 0.5, 1.0, 2.0)
+
+
+def test_setpoint_proofs_model_flc_c_and_the_30_degree_cap():
+    steer = PlannerPolicy("steer")._core
+    setpoint = PlannerPolicy("setpoint")._core
+    # hard-2000 case 1000: 2.6 from the wall heading out at 69 degrees, hitch at -22. With
+    # any steering within +-30 degrees there is no proof in these limits; with FLC_C tracking
+    # a setpoint within +-30 degrees there is, and it is not a steer-mode proof.
+    start = (-97.39846532502294, 66.30836698742677, 69.3367599561939, -22.00480105743875)
+    assert steer.prove_infeasible(start) is None
+    proof = setpoint.prove_infeasible(start)
+    assert proof is not None and set(proof) <= set("CNS")
+    assert setpoint.check_infeasible(start, proof)
+    assert not steer.check_infeasible(start, proof)
+    assert not setpoint.check_infeasible(start, proof[:-1])
+    assert not setpoint.check_infeasible(start, proof.replace("N", "C", 1))
+    # A steer-mode proof holds in setpoint mode.
+    wall = (97.41, 78.02, -78.52, 8.34)
+    assert setpoint.check_infeasible(wall, steer.prove_infeasible(wall))
+
+
+def test_value_table_leaves_are_rechecked_with_the_table_they_name():
+    p = PlannerPolicy("setpoint")._core
+    start = (96.0, 100.0, -85.0, 0.0)  # 4 from the wall heading at it
+    proof = p.prove_infeasible(start, 8, 200000, COARSE_ARGS)
+    assert proof is not None and "V" in proof
+    assert p.check_infeasible(start, proof, COARSE_ARGS)
+    assert not p.check_infeasible(start, proof)  # no table
+    assert not p.check_infeasible((0.0, 100.0, -85.0, 0.0), proof, COARSE_ARGS)
+    with pytest.raises(ValueError, match="invalid value table"):
+        p.prove_infeasible(start, 8, 1000, (12, 0.0, 1.0, 2.0))
+    # Steer mode has no table: a V leaf never holds there.
+    s = PlannerPolicy("steer")._core
+    assert not s.check_infeasible(start, proof, COARSE_ARGS)
+
+
+def test_setpoint_certify_proves_with_the_table_and_verify_rechecks_it(
+    tmp_path, capsys, monkeypatch
+):
+    monkeypatch.setattr(lab, "PROOF_TABLE", COARSE)
+    out, _ = _certify(tmp_path, capsys, "sp.json", "--mode", "setpoint")
+    data = json.loads(out.read_text())
+    assert data["search"]["infeasibility"]["steering"] == "flc_c"
+    assert data["search"]["infeasibility"]["table"] == COARSE
+    bad = [c for c in data["cases"] if c["label"] == "infeasible"]
+    assert bad and any("V" in c["proof"] for c in bad), data["counts"]
+    assert cli.main(["certify", "--verify", str(out)]) == 0
+    capsys.readouterr()
+    # Another table than the proofs were made with, or none, fails them.
+    v = [c["case"] for c in bad if "V" in c["proof"]]
+    for table in ({**COARSE, "steps": 1}, None):
+        data["search"]["infeasibility"]["table"] = table
+        out.write_text(json.dumps(data))
+        assert cli.main(["certify", "--verify", str(out)]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"truck-env: case {i}: the infeasibility proof does not hold" for i in v]
+
+
 @pytest.mark.parametrize(
     "args, message",
     [

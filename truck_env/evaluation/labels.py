@@ -8,10 +8,19 @@
 - ``unproven``: no docking sequence found within the budget; the best attempt is stored;
 - ``infeasible``: only with a stored proof (``proof``): an interval branch-and-bound tree over
   steering intervals on equations (2) to (7) (``truck_core::infeasible``, its format there)
-  showing that every steering sequence within +-30 degrees leaves the workspace or jackknifes
-  before the dock line; ``verify`` rechecks it with the same interval arithmetic. Steering
-  within +-30 degrees covers setpoint mode too, but a case dockable only with more than
-  setpoint mode's 30-degree beta' cap is not proved infeasible there (it stays unproven).
+  showing that every action sequence leaves the workspace or jackknifes before the dock line;
+  ``verify`` rechecks it with the same interval arithmetic. In steer mode the steering is any
+  theta within +-30 degrees. In setpoint mode it is what FLC_C makes of a setpoint within +-30
+  degrees, ``theta = FLC_C(beta' - beta)``, bounded soundly over each box of hitch angles
+  (``TrackerBound``: FLC_C's centroid bounded over cells of its input), so the 30-degree cap on
+  beta' counts; and a tree's leaf may be ``V``: a value table (``ValueTable``, its grid and
+  horizon stored in the file under ``search.infeasibility.table`` and rebuilt by ``verify``)
+  bounds from below how far toward a side wall every action sequence takes the rig within its
+  horizon, and the box's distance to that wall is less. A steer-mode proof is also a
+  setpoint-mode one. Residual mode's setpoint, FLC_T's beta' plus the action clamped to +-30
+  degrees, is one of setpoint mode's, tracked by the same FLC_C: a setpoint-mode
+  ``infeasible`` holds in residual mode too, but a setpoint ``dockable`` sequence does not
+  replay there (the actions mean other setpoints).
 
 ## Label file (``schema: "truck-env/labels/1"``)
 
@@ -20,7 +29,9 @@
  "suite": {"name", "version", "params", "n", "digest"},   # digest: sha256 of the cases' float64
  "task": {"dynamics", "mode", "tolerance", "tol_x", "tol_alpha", "max_steps"},
  "search": {"method": "truck_core::planner", "seed", "budget",
-            "infeasibility": {"method": "truck_core::infeasible", "depth", "nodes"}},
+            "infeasibility": {"method": "truck_core::infeasible", "depth", "nodes",
+                              setpoint mode: "steering": "flc_c",
+                              "table": {"steps", "cell_alpha", "cell_beta", "piece"}}},
  "truck_env_version", "action_scale": 16384,
  "counts": {"dockable", "unproven", "infeasible"},
  "cases": [{"case", "start": [x, y, alpha, beta], "label", "outcome", "steps",
@@ -57,6 +68,9 @@ LABELS = ("dockable", "unproven", "infeasible")
 SCALE = int(_core.PLANNER_ACTION_SCALE)
 #: The infeasibility search's limits: steps ahead, nodes per case.
 PROOF_DEPTH, PROOF_NODES = 8, 200000
+#: Setpoint mode's value table: steps ahead, cell widths (heading, hitch angle) and steering
+#: piece width in degrees (``truck_core::infeasible::TableSpec``).
+PROOF_TABLE = {"steps": 32, "cell_alpha": 0.1, "cell_beta": 0.125, "piece": 0.5}
 #: Where the shipped label files live (package data).
 SHIPPED = Path(__file__).resolve().parent.parent / "labels"
 
@@ -134,12 +148,13 @@ def certify(suite: Suite, task: Task, *, seed: int = 0, budget: int = 20000) -> 
             raise ValueError(f"invalid {name} = {v!r}: allowed an integer >= 0")
     planner = _core.Planner(task.config(), task.mode, None, seed, budget)
     plans = planner.plan_many(np.ascontiguousarray(suite.cases, dtype=np.float64))
+    table = _table_args(PROOF_TABLE) if task.mode == "setpoint" else None
     cases, counts = [], dict.fromkeys(LABELS, 0)
     for i, (actions, outcome, _value, _rollouts) in enumerate(plans):
         start = tuple(float(v) for v in suite.cases[i])
         label, proof = ("dockable" if outcome == "docked" else "unproven"), None
         if label == "unproven":
-            proof = planner.prove_infeasible(start, PROOF_DEPTH, PROOF_NODES)
+            proof = planner.prove_infeasible(start, PROOF_DEPTH, PROOF_NODES, table)
             if proof is not None:
                 label = "infeasible"
         counts[label] += 1
@@ -154,6 +169,13 @@ def certify(suite: Suite, task: Task, *, seed: int = 0, budget: int = 20000) -> 
         if proof is not None:
             case["proof"] = proof
         cases.append(case)
+    infeasibility = {
+        "method": "truck_core::infeasible",
+        "depth": PROOF_DEPTH,
+        "nodes": PROOF_NODES,
+    }
+    if task.mode == "setpoint":
+        infeasibility |= {"steering": "flc_c", "table": dict(PROOF_TABLE)}
     return {
         "schema": SCHEMA,
         "suite": _suite_block(suite),
@@ -162,17 +184,27 @@ def certify(suite: Suite, task: Task, *, seed: int = 0, budget: int = 20000) -> 
             "method": "truck_core::planner",
             "seed": seed,
             "budget": budget,
-            "infeasibility": {
-                "method": "truck_core::infeasible",
-                "depth": PROOF_DEPTH,
-                "nodes": PROOF_NODES,
-            },
+            "infeasibility": infeasibility,
         },
         "truck_env_version": _core.__version__,
         "action_scale": SCALE,
         "counts": counts,
         "cases": cases,
     }
+
+
+def _table_args(spec: Any) -> tuple[int, float, float, float]:
+    """A value table's spec (``search.infeasibility.table``) as ``_core``'s tuple."""
+    try:
+        steps, ca, cb, piece = (spec[k] for k in ("steps", "cell_alpha", "cell_beta", "piece"))
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"malformed value table {spec!r} (missing {e})") from None
+    if isinstance(steps, bool) or not isinstance(steps, int):
+        raise ValueError(f"malformed value table {spec!r}: steps must be an integer")
+    for v in (ca, cb, piece):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"malformed value table {spec!r}: widths must be numbers")
+    return (steps, float(ca), float(cb), float(piece))
 
 
 def dumps(labels: dict[str, Any]) -> str:
@@ -251,6 +283,7 @@ def verify(data: dict[str, Any]) -> list[str]:
     )
     suite = data["suite"]
     cases = make_suite(suite["name"], **suite["params"]).cases
+    spec = data.get("search", {}).get("infeasibility", {}).get("table")
     failures = []
     for c in data["cases"]:
         i = c.get("case")
@@ -266,7 +299,7 @@ def verify(data: dict[str, Any]) -> list[str]:
             continue
         if label == "infeasible":
             proof = c.get("proof")
-            if not isinstance(proof, str) or not checker.check_infeasible(tuple(cases[i]), proof):
+            if not isinstance(proof, str) or not _check_proof(checker, cases[i], proof, spec):
                 failures.append(f"case {i}: the infeasibility proof does not hold")
             continue
         outcome, used = replay(env, cases[i], actions)
@@ -281,6 +314,23 @@ def verify(data: dict[str, Any]) -> list[str]:
             )
     env.close()
     return failures
+
+
+def _check_proof(checker, start, proof: str, spec: Any) -> bool:
+    """Rechecks one infeasibility proof; the value table (built once per checker, for the
+    first proof with a ``V`` leaf) only where the proof uses it."""
+    table = None
+    if "V" in proof:
+        if spec is None:
+            return False
+        try:
+            table = _table_args(spec)
+        except ValueError:
+            return False
+    try:
+        return checker.check_infeasible(tuple(float(v) for v in start), proof, table)
+    except ValueError:
+        return False
 
 
 def _head(text: str) -> dict[str, Any]:
