@@ -490,7 +490,7 @@ impl ValueTable {
                         let fb = |v: f64| ((v + bx.to_radians()) / wb.to_radians()).floor();
                         let (j0, j1) = (fb(beta.lo), fb(beta.hi));
                         let cells =
-                            (j0 >= 0.0 && j1 < nb as f64).then(|| (j0 as usize, j1 as usize));
+                            (j0 >= 0.0 && j1 < nb as f64).then_some((j0 as usize, j1 as usize));
                         Piece {
                             f: d_c.mul(cos_i(b)),
                             da0,

@@ -15,12 +15,15 @@ from truck_env.evaluation.suites import SUITES, make_suite
 def add_parser(sub) -> argparse.ArgumentParser:
     c = sub.add_parser(
         "certify",
-        help="label every case of a suite dockable (with a replayable proof) or unproven",
+        help="label every case of a suite dockable or infeasible (with a checkable proof) or "
+        "unproven",
         description="Search every case of a suite with the reference planner and write a "
         "versioned label file (truck-env/labels/1): dockable with the action sequence that "
-        "docks, replayable bit for bit, or unproven with the best attempt. --verify FILE "
-        "replays every proof in a fresh env (exit 1 if any fails, exit 2 if the file is for "
-        "another suite version or other cases).",
+        "docks, replayable bit for bit, infeasible with an interval proof that no action "
+        "sequence of the mode docks (in setpoint mode through FLC_C and a value table), or "
+        "unproven with the best attempt. --verify FILE replays every sequence in a fresh env "
+        "and rechecks every proof (exit 1 if any fails, exit 2 if the file is for another "
+        "suite version or other cases).",
     )
     c.add_argument("--verify", metavar="FILE", help="replay the proofs of a label file")
     c.add_argument("--suite", choices=SUITES, default="grid", help="built-in suite (grid)")
