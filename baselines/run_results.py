@@ -1,22 +1,33 @@
-"""Trains every configuration with several seeds, evaluates every final model and the fuzzy
-baseline on the same suites, and writes ``baselines/results/RESULTS.md``, ``results.json`` and
-``learning_curves.png``; copies the best ``setpoint`` PPO agent per dynamics model to
+"""Trains every configuration with 5 seeds, evaluates every final model, the fuzzy baselines
+and the ceiling of each mode (the shipped feasibility labels) on the same suites, and writes
+``baselines/results/RESULTS.md``, ``results.json`` and ``learning_curves.png``; ships one agent
+per (mode, dynamics) that the issue asks for, chosen on a validation suite, to
 ``baselines/models/``.
 
-    python baselines/run_results.py                     # everything in baselines/configs
-    python baselines/run_results.py --configs ppo_setpoint_paper --seeds 0 1 2
-    python baselines/run_results.py --timesteps 50000   # a quick look (not for RESULTS.md)
-    python baselines/run_results.py --reuse --reevaluate  # same agents, current simulator
+    python baselines/run_results.py                      # every config x seeds 0-4, resumable
+    python baselines/run_results.py --jobs 2             # two training processes at a time
+    python baselines/run_results.py --configs sac_setpoint_paper --seeds 0 1
+    python baselines/run_results.py --report-only        # the report from the finished runs
+    python baselines/run_results.py --timesteps 20000 --runs /tmp/quick --no-ship  # a look
 
-Every number in RESULTS.md comes from this script and the committed configs.
+Resumable: each finished (config, seed) run is stored in ``baselines/results/runs/<config>-
+s<seed>/`` (``run.json``: its metrics on every reported and validation suite, the learning
+curve, wall time, machine; ``model.zip``, git-ignored except where shipped), and a rerun skips
+the finished ones and trains the missing ones. A run whose config changed since it was stored
+(another config digest) is trained again. Delete a run's directory to redo it.
+
+Every number in RESULTS.md comes from this script, the committed configs and the stored runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import shutil
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -30,58 +41,133 @@ from truck_env.evaluation import (
     make_suite,
     resolve_policies,
 )
+from truck_env.evaluation import labels as labels_mod
 from truck_env.training.config import load_config
-from truck_env.training.sb3 import train
 
 HERE = Path(__file__).resolve().parent
-#: (label, suite name, episodes, seed, tolerance). Evaluation seeds differ from the
-#: training-time evaluation seed (12345) in the configs.
+RESULTS = HERE / "results"
+RUNS = RESULTS / "runs"
+SEEDS = (0, 1, 2, 3, 4)
+#: (label, suite name, episodes, seed, tolerance): the reported suites.
 SUITES = [
     ("grid", "grid", 0, 0, "standard"),
     ("random", "random", 2000, 0, "standard"),
     ("random strict", "random", 2000, 0, "strict"),
     ("hard", "hard", 2000, 0, "standard"),
 ]
+#: The validation suites the shipped agents are chosen on: seed 777, disjoint from every
+#: reported suite (seed 0) and from the training-time evaluation (seed 12345).
+VALIDATION = [
+    ("val hard", "hard", 1000, 777, "standard"),
+    ("val random strict", "random", 1000, 777, "strict"),
+]
+#: (mode, dynamics) that get a shipped agent; any algorithm may win.
+SHIP = (("setpoint", "paper"), ("setpoint", "kinematic"), ("steer", "paper"), ("residual", "paper"))
+BASELINES = ("fuzzy", "fuzzy-tuned", "flc-t")
+#: The action mode whose labels bound a mode (residual steers through FLC_C like setpoint).
+LABEL_MODE = {"setpoint": "setpoint", "residual": "setpoint", "steer": "steer"}
 
 
-def _evaluate(policy: Policy, dynamics: str) -> dict[str, dict]:
+def _suite(name: str, episodes: int, seed: int):
+    return make_suite(name, episodes=episodes or 1000, seed=seed)
+
+
+def _evaluate(policy: Policy, dynamics: str, suites=SUITES) -> dict[str, dict]:
     out = {}
-    for label, name, episodes, seed, tol in SUITES:
-        suite = make_suite(name, episodes=episodes or 1000, seed=seed)
-        rep = evaluate([policy], suite, dynamics=(dynamics,), tolerance=tol, progress=False)
-        out[label] = rep["policies"][0]["metrics"]
+    for label, name, episodes, seed, tol in suites:
+        rep = evaluate([policy], _suite(name, episodes, seed), dynamics=(dynamics,),
+                       tolerance=tol, progress=False)  # fmt: skip
+        m = dict(rep["policies"][0]["metrics"])
+        out[label] = m
     return out
 
 
-BASELINES = ("fuzzy", "fuzzy-tuned", "flc-t")
+def _results(policies: list[Policy], dynamics: str, suite_row) -> dict[str, dict]:
+    label, name, episodes, seed, tol = suite_row
+    rep = evaluate(policies, _suite(name, episodes, seed), dynamics=(dynamics,), tolerance=tol,
+                   progress=False)  # fmt: skip
+    return {r["name"]: r for r in rep["policies"]}
 
 
-def _compare_shipped(path: Path, dynamics: str) -> list[dict]:
-    """The shipped model against each fuzzy baseline, paired on every suite's cases."""
-    agent = load_sb3(str(path), "PPO", "setpoint")
-    agent.name = path.stem
-    rows = []
-    for label, name, episodes, seed, tol in SUITES:
-        suite = make_suite(name, episodes=episodes or 1000, seed=seed)
-        pols = resolve_policies(["fuzzy", "fuzzy-tuned"]) + [agent]
-        rep = evaluate(pols, suite, dynamics=(dynamics,), tolerance=tol, progress=False)
-        res = {r["name"]: r for r in rep["policies"]}
-        for base in ("fuzzy", "fuzzy-tuned"):
-            c = compare(res[base], res[agent.name])
-            rows.append({
-                "suite": label, "baseline": base, "agent": agent.name,
-                "baseline_rate": res[base]["metrics"]["success_rate"],
-                "agent_rate": res[agent.name]["metrics"]["success_rate"], **c,
-            })  # fmt: skip
-    return rows
+def ceiling(suite_row, dynamics: str, mode: str) -> dict | None:
+    """The mode's ceiling on a reported suite: the fraction of certified-dockable cases in the
+    shipped labels (``truck_env/labels/``), and their case indices; ``None`` without labels."""
+    label, name, episodes, seed, tol = suite_row
+    suite = _suite(name, episodes, seed)
+    want = LABEL_MODE.get(mode, mode)
+    for path, d in labels_mod.shipped(suite):
+        t = d["task"]
+        if t["dynamics"] == dynamics and t["mode"] == want and t["tolerance"] == tol:
+            dock = sorted(c["case"] for c in d["cases"] if c["label"] == "dockable")
+            return {"rate": len(dock) / d["suite"]["n"], "dockable": dock,
+                    "n": d["suite"]["n"], "file": path.name}  # fmt: skip
+    return None
+
+
+def config_digest(cfg: dict) -> str:
+    keep = {k: cfg[k] for k in ("algo", "total_timesteps", "env", "hyperparams", "eval")}
+    return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _slim(metrics: dict) -> dict:
+    return {k: v for k, v in metrics.items() if not isinstance(v, list | dict) or k in
+            ("success_ci95", "outcome_counts")}  # fmt: skip
+
+
+def run_one(name: str, seed: int, runs: str, timesteps: int | None, scratch: str) -> dict:
+    """Trains one (config, seed), evaluates its final model on the reported and validation
+    suites, stores ``run.json`` and ``model.zip`` in ``<runs>/<name>-s<seed>/``."""
+    import torch
+
+    from truck_env.training.sb3 import train
+
+    torch.set_num_threads(1)
+    cfg = load_config(HERE / "configs" / f"{name}.toml")
+    dest = Path(runs) / f"{name}-s{seed}"
+    t0 = time.perf_counter()
+    s = train(cfg, seed=seed, total_timesteps=timesteps, out=Path(scratch) / f"{name}-s{seed}")
+    env = cfg["env"]
+    dyn, mode = env.get("dynamics", "paper"), env["action_mode"]
+    policy = load_sb3(s["model"], cfg["algo"], mode)
+    policy.name = name
+    metrics = {k: _slim(v) for k, v in _evaluate(policy, dyn, SUITES + VALIDATION).items()}
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(s["model"], dest / "model.zip")
+    run = {
+        "config": name, "algo": cfg["algo"], "mode": mode, "dynamics": dyn, "seed": seed,
+        "config_digest": config_digest(cfg), "env": env, "hyperparams": cfg["hyperparams"],
+        "timesteps": s["total_timesteps"], "train_wall_s": s["wall_s"],
+        "wall_s": round(time.perf_counter() - t0, 1), "machine": machine(),
+        "evaluations": s["evaluations"], "fuzzy_train_eval": s.get("fuzzy_all") or s["fuzzy"],
+        "metrics": metrics,
+    }  # fmt: skip
+    tmp = dest / "run.json.tmp"
+    tmp.write_text(json.dumps(run, indent=1, default=str))
+    os.replace(tmp, dest / "run.json")  # a run counts as finished only once this exists
+    return run
+
+
+def _stored(runs: Path, name: str, seed: int, digest: str | None) -> dict | None:
+    p = runs / f"{name}-s{seed}" / "run.json"
+    if not p.is_file():
+        return None
+    r = json.loads(p.read_text())
+    if digest is not None and r.get("config_digest") != digest:
+        return None
+    return r
 
 
 def _fmt_rate(m: dict) -> str:
-    lo, hi = m["success_ci95"]
-    return f"{m['success_rate']:.3f} [{lo:.3f}, {hi:.3f}]"
+    return f"{m['success_rate']:.3f}"
 
 
-def _plot(runs: list[dict], path: Path) -> None:
+def _mean_sd(xs: list[float]) -> str:
+    if len(xs) == 1:
+        return f"{xs[0]:.3f}"
+    return f"{np.mean(xs):.3f} +- {np.std(xs, ddof=1):.3f}"
+
+
+def _plot(runs: list[dict], ceilings: dict, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,205 +177,298 @@ def _plot(runs: list[dict], path: Path) -> None:
     for r in runs:
         groups.setdefault(r["config"], []).append(r)
     n = len(groups)
+    if not n:
+        return
     cols = min(n, 3)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.4 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.6 * rows), squeeze=False)
+    colors = ("tab:red", "tab:blue", "tab:green")
     for ax, (name, rs) in zip(axes.flat, sorted(groups.items()), strict=False):
-        for r in rs:
-            ev = r["evaluations"]
-            if ev:
-                ax.plot([e["timesteps"] for e in ev], [e["success_rate"] for e in ev],
-                        marker="o", ms=3, label=f"seed {r['seed']}")  # fmt: skip
-        fuzzy = rs[0]["fuzzy_train_eval"]
-        if fuzzy is not None:
-            ax.axhline(fuzzy, color="black", ls="--", lw=1, label="fuzzy cascade")
-        ax.set_title(name, fontsize=9)
+        labels = [k[len("success ") :] for k in rs[0]["evaluations"][0] if k.startswith("success ")]
+        labels = labels or ["eval"]
+        for j, lab in enumerate(labels):
+            key = f"success {lab}" if lab != "eval" else "success_rate"
+            curves = [
+                ([e["timesteps"] for e in r["evaluations"]], [e[key] for e in r["evaluations"]])
+                for r in rs
+                if r["evaluations"]
+            ]
+            for x, y in curves:
+                ax.plot(x, y, color=colors[j % 3], lw=0.7, alpha=0.45)
+            m = min(len(c[1]) for c in curves)
+            ys = np.array([c[1][:m] for c in curves])
+            ax.plot(curves[0][0][:m], ys.mean(0), color=colors[j % 3], lw=2,
+                    label=f"{lab} (12345), mean of {len(curves)}")  # fmt: skip
+            ce = ceilings.get((rs[0]["dynamics"], rs[0]["mode"], lab))
+            if ce is not None:
+                ax.axhline(ce, color=colors[j % 3], ls=":", lw=1.2,
+                           label=f"{lab} ceiling (labels, seed 0): {ce:.3f}")  # fmt: skip
+            fz = rs[0]["fuzzy_train_eval"]
+            if isinstance(fz, dict) and lab in fz:
+                ax.axhline(fz[lab], color=colors[j % 3], ls="--", lw=0.8, alpha=0.7,
+                           label=f"{lab}: fuzzy cascade {fz[lab]:.3f}")  # fmt: skip
+        ax.set_title(f"{name} ({len(rs)} seeds)", fontsize=9)
         ax.set_xlabel("timesteps")
         ax.ticklabel_format(style="sci", axis="x", scilimits=(0, 0))
-        ax.set_ylabel("success (random, 500 seeded cases)")
+        ax.set_ylabel("success (500 seeded cases)")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=6, loc="lower right")
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
-def _rank(run: dict) -> tuple[float, float]:
-    m = run["metrics"]
-    return (m["random"]["success_rate"], m["random strict"]["success_rate"])
+def _val_score(r: dict) -> float:
+    return float(np.mean([r["metrics"][v[0]]["success_rate"] for v in VALIDATION]))
+
+
+def _ship(runs: list[dict], runs_dir: Path, previous: dict) -> dict:
+    """Per (mode, dynamics) in ``SHIP``: the run with the best mean over the validation suites
+    (seed 777), copied to ``baselines/models/<algo>_<mode>_<dynamics>.zip``."""
+    models = HERE / "models"
+    models.mkdir(exist_ok=True)
+    shipped = {}
+    for mode, dyn in SHIP:
+        cands = [r for r in runs if r["mode"] == mode and r["dynamics"] == dyn]
+        if not cands:
+            if f"{mode} {dyn}" in previous:
+                shipped[f"{mode} {dyn}"] = previous[f"{mode} {dyn}"]
+            continue
+        best = max(cands, key=lambda r: (_val_score(r), -r["seed"]))
+        src = runs_dir / f"{best['config']}-s{best['seed']}" / "model.zip"
+        dest = models / f"{best['algo'].lower()}_{mode}_{dyn}.zip"
+        if src.is_file():
+            for old in models.glob(f"*_{mode}_{dyn}.zip"):
+                if old != dest:
+                    old.unlink()
+            shutil.copyfile(src, dest)
+        elif not dest.is_file():
+            print(f"warning: {src} missing (a fresh clone?); {mode} {dyn} not shipped")
+            continue
+        shipped[f"{mode} {dyn}"] = {
+            "config": best["config"], "algo": best["algo"], "seed": best["seed"],
+            "mode": mode, "dynamics": dyn, "path": str(dest.relative_to(HERE.parent)),
+            "validation": {v[0]: best["metrics"][v[0]]["success_rate"] for v in VALIDATION},
+        }  # fmt: skip
+    return shipped
+
+
+def _compare_shipped(info: dict) -> list[dict]:
+    """A shipped agent against the fuzzy cascades and the planner's certified sequences
+    (the labels), paired on every reported suite's cases (McNemar's exact test)."""
+    dyn, mode = info["dynamics"], info["mode"]
+    agent = load_sb3(str(HERE.parent / info["path"]), info["algo"], mode)
+    agent.name = Path(info["path"]).stem
+    rows = []
+    bases = ["fuzzy", "fuzzy-tuned"] + (["flc-t"] if mode == "residual" else [])
+    for row in SUITES:
+        pols = resolve_policies(bases) + [agent]
+        res = _results(pols, dyn, row)
+        ag = res[agent.name]
+        ce = ceiling(row, dyn, mode)
+        if ce is not None:  # the planner's certified-dockable cases as a paired "policy"
+            dock = set(ce["dockable"])
+            res["planner (labels)"] = {
+                "name": "planner (labels)", "dynamics": dyn,
+                "episodes": [dict(e, outcome="docked" if e["case"] in dock else "other")
+                             for e in ag["episodes"]],
+                "metrics": {"success_rate": ce["rate"]},
+            }  # fmt: skip
+        for base in bases + (["planner (labels)"] if ce is not None else []):
+            c = compare(res[base], ag)
+            rows.append({
+                "suite": row[0], "baseline": base, "agent": agent.name,
+                "baseline_rate": res[base]["metrics"]["success_rate"],
+                "agent_rate": ag["metrics"]["success_rate"],
+                "success_diff": c["success_diff"], "mcnemar": c["mcnemar"],
+                "significant": c["significant"],
+            })  # fmt: skip
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--configs", nargs="*", help="config names (default: all)")
-    p.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
+    p.add_argument("--configs", nargs="*", help="config names (default: all SB3 configs)")
+    p.add_argument("--seeds", nargs="*", type=int, default=list(SEEDS))
+    p.add_argument("--jobs", type=int, default=1, help="training processes at a time")
     p.add_argument("--timesteps", type=int, help="override every config's budget")
-    p.add_argument("--runs", default="runs/results", help="training run directories")
-    p.add_argument("--out", default=str(HERE / "results"))
+    p.add_argument("--runs", default=str(RUNS), help="where finished runs are stored")
+    p.add_argument("--scratch", default="runs/results", help="training run directories")
+    p.add_argument("--out", default=str(RESULTS))
     p.add_argument("--no-ship", action="store_true", help="do not copy models to baselines/models")
-    p.add_argument(
-        "--reuse",
-        action="store_true",
-        help="keep the trained runs of <out>/results.json; redo only the baselines, the\n"
-        "comparisons and the report",
-    )
-    p.add_argument(
-        "--reevaluate",
-        action="store_true",
-        help="with --reuse: evaluate every kept run's saved model again with the current core\n"
-        "(after a change to the simulation's numerics); training is not redone",
-    )
+    p.add_argument("--report-only", action="store_true", help="train nothing; report the stored")
+    p.add_argument("--no-report", action="store_true", help="train only")
     args = p.parse_args(argv)
-    if args.reevaluate and not args.reuse:
-        p.error("--reevaluate needs --reuse")
 
-    names = args.configs or sorted(c.stem for c in (HERE / "configs").glob("*.toml"))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    t_all = time.perf_counter()
-    runs = []
-    previous = json.loads((out / "results.json").read_text()) if args.reuse else None
-    if previous is not None:
-        runs = previous["runs"]
-        names = []
-        if args.reevaluate:
-            for r in runs:
-                if not Path(r["model"]).is_file():
-                    p.error(f"--reevaluate: the model of {r['config']} seed {r['seed']} is "
-                            f"missing ({r['model']}); train again instead")  # fmt: skip
-            for r in runs:
-                policy = load_sb3(r["model"], r["algo"], r["mode"])
-                policy.name = r["config"]
-                r["metrics"] = _evaluate(policy, r["dynamics"])
-                print(f"== {r['config']} seed {r['seed']}: "
+    all_names = sorted(
+        c.stem for c in (HERE / "configs").glob("*.toml")
+        if load_config(c).get("backend", "sb3") != "rllib"
+    )  # fmt: skip
+    names = args.configs or all_names
+    runs_dir = Path(args.runs)
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    digests = {n: config_digest(load_config(HERE / "configs" / f"{n}.toml")) for n in all_names}
+    todo = [(n, s) for n in names for s in args.seeds
+            if _stored(runs_dir, n, s, None if args.timesteps else digests[n]) is None]  # fmt: skip
+    if args.report_only:
+        todo = []
+    print(f"{len(todo)} runs to train: " + ", ".join(f"{n} s{s}" for n, s in todo), flush=True)
+    if todo:
+        with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            futs = {pool.submit(run_one, n, s, str(runs_dir), args.timesteps, args.scratch):
+                    (n, s) for n, s in todo}  # fmt: skip
+            for f in as_completed(futs):
+                n, s = futs[f]
+                r = f.result()
+                print(f"== {n} seed {s}: {r['wall_s']:.0f} s; "
                       + ", ".join(f"{k} {_fmt_rate(m)}" for k, m in r["metrics"].items()),
                       flush=True)  # fmt: skip
-    for name in names:
-        cfg = load_config(HERE / "configs" / f"{name}.toml")
-        for seed in args.seeds:
-            print(f"== {name} seed {seed}", flush=True)
-            s = train(cfg, seed=seed, total_timesteps=args.timesteps,
-                      out=Path(args.runs) / f"{name}-s{seed}")  # fmt: skip
-            env = cfg["env"]
-            policy = load_sb3(s["model"], cfg["algo"], env["action_mode"])
-            policy.name = name
-            metrics = _evaluate(policy, env.get("dynamics", "paper"))
-            runs.append({
-                "config": name, "algo": cfg["algo"], "mode": env["action_mode"],
-                "dynamics": env.get("dynamics", "paper"), "seed": seed,
-                "timesteps": s["total_timesteps"], "wall_s": s["wall_s"], "model": s["model"],
-                "evaluations": s["evaluations"], "fuzzy_train_eval": s["fuzzy"],
-                "metrics": metrics,
-            })  # fmt: skip
-            print("   " + ", ".join(f"{k} {_fmt_rate(m)}" for k, m in metrics.items()), flush=True)
-    train_wall = (
-        previous.get("train_wall_s", 0.0) if previous else round(time.perf_counter() - t_all, 1)
-    )
+    if args.no_report:
+        return 0
+    runs = [r for n in all_names for s in SEEDS
+            if (r := _stored(runs_dir, n, s, None if args.timesteps else digests[n]))]  # fmt: skip
+    return report(runs, Path(args.out), runs_dir, ship=not args.no_ship, all_names=all_names)
+
+
+def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names) -> int:
+    out.mkdir(parents=True, exist_ok=True)
+    dyns = sorted({r["dynamics"] for r in runs} | {"paper", "kinematic"})
     baselines = {}
-    for dyn in sorted({r["dynamics"] for r in runs}):
+    for dyn in dyns:
         for name in BASELINES:
-            baselines[(name, dyn)] = _evaluate(resolve_policies([name])[0], dyn)
-
-    shipped = previous["shipped"] if previous else {}
-    if not args.no_ship and previous is None:
-        models = HERE / "models"
-        models.mkdir(exist_ok=True)
-        for dyn in sorted({r["dynamics"] for r in runs}):
-            cands = [r for r in runs if r["dynamics"] == dyn and r["mode"] == "setpoint"
-                     and r["algo"] == "PPO"]  # fmt: skip
-            if not cands:
-                continue
-            best = max(cands, key=_rank)
-            dest = models / f"ppo_setpoint_{dyn}.zip"
-            shutil.copyfile(best["model"], dest)
-            shipped[dyn] = {"config": best["config"], "seed": best["seed"], "path": str(dest)}
-
-    comparisons = {dyn: _compare_shipped(Path(v["path"]), dyn) for dyn, v in shipped.items()}
-    # When the kept agents were last evaluated: "trained" (by the run that trained them) or
-    # "reevaluated" (by --reevaluate, with a later core).
-    evaluated = "reevaluated" if args.reevaluate else (
-        previous.get("agents_evaluated", "trained") if previous else "trained")  # fmt: skip
-    _plot(runs, out / "learning_curves.png")
+            ms = _evaluate(resolve_policies([name])[0], dyn)
+            baselines[(name, dyn)] = {k: _slim(v) for k, v in ms.items()}
+    ceil = {}
+    for dyn in dyns:
+        for mode in ("setpoint", "steer"):
+            for row in SUITES:
+                c = ceiling(row, dyn, mode)
+                ceil[(dyn, mode, row[0])] = None if c is None else c["rate"]
+    for (dyn, mode, lab), v in list(ceil.items()):
+        if mode == "setpoint":
+            ceil[(dyn, "residual", lab)] = v
+    prev_path = out / "results.json"
+    previous = json.loads(prev_path.read_text()).get("shipped", {}) if prev_path.is_file() else {}
+    if not isinstance(previous, dict) or any("mode" not in v for v in previous.values()):
+        previous = {}
+    shipped = _ship(runs, runs_dir, previous) if ship else previous
+    comparisons = {k: _compare_shipped(v) for k, v in shipped.items()}
+    _plot(runs, ceil, out / "learning_curves.png")
+    mach = machine()
     (out / "results.json").write_text(json.dumps({
-        "machine": machine(), "suites": SUITES, "runs": runs, "shipped": shipped,
-        "train_wall_s": train_wall, "comparisons": comparisons, "agents_evaluated": evaluated,
+        "machine": mach, "suites": SUITES, "validation": VALIDATION,
+        "runs": [{k: v for k, v in r.items() if k != "evaluations"} for r in runs],
+        "shipped": shipped, "comparisons": comparisons,
+        "ceilings": {" ".join(k): v for k, v in ceil.items()},
         "baselines": {f"{k[0]} ({k[1]})": v for k, v in baselines.items()},
     }, indent=1, default=str))  # fmt: skip
+    total_wall = sum(r["wall_s"] for r in runs)
+    missing = [f"{n} s{s}" for n in all_names for s in SEEDS
+               if not any(r["config"] == n and r["seed"] == s for r in runs)]  # fmt: skip
+    lab = [s[0] for s in SUITES]
     lines = [
-        "# Results: RL agents against the fuzzy baseline",
+        "# Results: RL agents against the fuzzy baseline and the ceiling",
         "",
-        f"Machine: {machine()}. Wall time of the training and evaluation runs: "
-        f"{train_wall:.0f} s. Produced by `python baselines/run_results.py` (then "
-        "`--reuse` to refresh the baselines and comparisons) from the configs in "
-        "`baselines/configs/`."
-        + (
-            " The agents' evaluations were redone with the current simulator "
-            "(`--reuse --reevaluate`, after the switch to `detmath` trigonometry); their "
-            "training, and so the learning curves, ran on the earlier one, whose steps differ "
-            "from the current ones by about one ulp."
-            if evaluated == "reevaluated"
-            else ""
-        ),
+        f"Machine: {mach}. Produced by `python baselines/run_results.py` from the configs in "
+        "`baselines/configs/` and the finished runs stored in `baselines/results/runs/` "
+        f"(resumable). {len(runs)} runs; the sum of their wall times (training, its periodic "
+        "evaluations and the final evaluation on the reported and validation suites) is "
+        f"{total_wall:.0f} s ({total_wall / 3600:.2f} h of one process; two ran at a time).",
         "",
         "Suites (the same cases for every policy): "
         + "; ".join(
-            f"`{lab}` = {n}{f' --episodes {e}' if e else ''} --seed {s} --tolerance {t}"
-            for lab, n, e, s, t in SUITES
+            f"`{lb}` = {n}{f' --episodes {e}' if e else ''} --seed {s} --tolerance {t}"
+            for lb, n, e, s, t in SUITES
+        )
+        + '. Every agent trains on `start = "hard"` where its config says so (see the '
+        "configs) and is evaluated during training on `hard` and `random` strict with seed "
+        "12345 (500 cases each). The shipped agents are chosen on the validation suites "
+        + "; ".join(
+            f"`{lb}` = {n} --episodes {e} --seed {s} --tolerance {t}"
+            for lb, n, e, s, t in VALIDATION
         )  # fmt: skip
-        + ". Success rate with its Wilson 95% interval; |x|, |alpha|: mean final errors at "
-        "the dock line on `random`.",
+        + " (mean success), whose seed (777) is disjoint from every reported suite and from "
+        "the training-time evaluation.",
         "",
-        "| policy | mode | dynamics | seed | "
-        + " | ".join(s[0] for s in SUITES)
-        + " | abs x | abs alpha | training steps | wall s |",
-        "|" + "---|" * (8 + len(SUITES)),
     ]
+    if missing:
+        lines += [f"**Missing runs** (not finished yet; `python baselines/run_results.py` "
+                  f"trains them): {', '.join(missing)}.", ""]  # fmt: skip
+    lines += [
+        "## Ceilings and baselines",
+        "",
+        "Ceiling: the fraction of cases certified dockable in the mode's shipped labels "
+        "(`truck_env/labels/`; residual mode steers through FLC_C, so it has setpoint mode's).",
+        "",
+        "| policy | mode | dynamics | " + " | ".join(lab) + " |",
+        "|---|---|---|" + "---|" * len(lab),
+    ]
+    for dyn in dyns:
+        for mode in ("steer", "setpoint"):
+            cells = [ceil.get((dyn, mode, lb)) for lb in lab]
+            txt = " | ".join("-" if c is None else f"{c:.3f}" for c in cells)
+            lines.append(f"| **ceiling** | {mode} | {dyn} | {txt} |")
     for (name, dyn), m in sorted(baselines.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         mode = "hitch" if name == "flc-t" else "setpoint"
-        r = m["random"]
-        kind = "tuned by `truck-env tune`" if name == "fuzzy-tuned" else "hand-designed"
-        lines.append(
-            f"| {name} ({kind}) | {mode} | {dyn} | - | "
-            + " | ".join(_fmt_rate(m[s[0]]) for s in SUITES)
-            + f" | {r['final_abs_x_mean']:.3f} | {r['final_abs_alpha_mean']:.3f} | - | - |"
-        )
-    for r in sorted(runs, key=lambda r: (r["dynamics"], r["config"], r["seed"])):
-        m = r["metrics"]["random"]
-        ax = "-" if m["final_abs_x_mean"] is None else f"{m['final_abs_x_mean']:.3f}"
-        aa = "-" if m["final_abs_alpha_mean"] is None else f"{m['final_abs_alpha_mean']:.3f}"
-        lines.append(
-            f"| {r['algo']} `{r['config']}` | {r['mode']} | {r['dynamics']} | {r['seed']} | "
-            + " | ".join(_fmt_rate(r["metrics"][s[0]]) for s in SUITES)
-            + f" | {ax} | {aa} | {r['timesteps']} | {r['wall_s']:.0f} |"
-        )
-    lines += ["", "Mean success over seeds:", "",
-              "| config | " + " | ".join(s[0] for s in SUITES) + " |",
-              "|---|" + "---|" * len(SUITES)]  # fmt: skip
+        lines.append(f"| {name} | {mode} | {dyn} | "
+                     + " | ".join(_fmt_rate(m[lb]) for lb in lab) + " |")  # fmt: skip
+    lines += [
+        "",
+        "## Mean +- sd over seeds",
+        "",
+        "| config | algo | mode | dynamics | seeds | "
+        + " | ".join(lab)
+        + " | wall s per run (mean) |",
+        "|---|---|---|---|---|" + "---|" * (len(lab) + 1),
+    ]
     for name in sorted({r["config"] for r in runs}):
         rs = [r for r in runs if r["config"] == name]
-        lines.append(f"| `{name}` | " + " | ".join(
-            f"{np.mean([r['metrics'][s[0]]['success_rate'] for r in rs]):.3f}" for s in SUITES
-        ) + " |")  # fmt: skip
+        r0 = rs[0]
+        lines.append(
+            f"| `{name}` | {r0['algo']} | {r0['mode']} | {r0['dynamics']} | "
+            + ",".join(str(r["seed"]) for r in sorted(rs, key=lambda r: r["seed"]))
+            + " | "
+            + " | ".join(_mean_sd([r["metrics"][lb]["success_rate"] for r in rs]) for lb in lab)
+            + f" | {np.mean([r['wall_s'] for r in rs]):.0f} |"
+        )
+    vlab = [v[0] for v in VALIDATION]
+    lines += [
+        "",
+        "## Every run",
+        "",
+        "| config | seed | "
+        + " | ".join(lab)
+        + " | "
+        + " | ".join(vlab)
+        + " | training steps | train s | wall s |",
+        "|---|---|" + "---|" * (len(lab) + len(vlab) + 3),
+    ]
+    for r in sorted(runs, key=lambda r: (r["config"], r["seed"])):
+        m = r["metrics"]
+        lines.append(
+            f"| `{r['config']}` | {r['seed']} | "
+            + " | ".join(_fmt_rate(m[lb]) for lb in lab + vlab)
+            + f" | {r['timesteps']} | {r['train_wall_s']:.0f} | {r['wall_s']:.0f} |"
+        )
     if shipped:
+        lines += ["", "## Shipped agents (chosen on the validation suites, seed 777)", ""]
+        for k, v in shipped.items():
+            val = ", ".join(f"{a} {b:.3f}" for a, b in v["validation"].items())
+            lines.append(f"- {k}: `{v['path']}` = `{v['config']}` seed {v['seed']} "
+                         f"(validation: {val})")  # fmt: skip
+    for k, rows in comparisons.items():
         lines += [
             "",
-            "Shipped models (best `setpoint` PPO seed per dynamics, by `random` success):",
+            f"### `{shipped[k]['path']}` ({k}), paired on the same cases",
             "",
-        ]
-        lines += [f"- `{v['path'].split('baselines/')[-1]}`: `{v['config']}` seed {v['seed']}"
-                  for v in shipped.values()]  # fmt: skip
-    for dyn, rows in comparisons.items():
-        lines += [
+            "McNemar's exact test; `b`: cases only the baseline docked, `c`: only the agent. "
+            "`planner (labels)`: the reference planner's certified docking sequences (the "
+            "ceiling's cases).",
             "",
-            f"Shipped `ppo_setpoint_{dyn}` against the fuzzy baselines ({dyn} dynamics), paired "
-            "on the same cases (McNemar's exact test; `b`: cases only the baseline docked, "
-            "`c`: only the agent):",
-            "",
-            "| suite | baseline | baseline success | agent success | difference | b | c | p | "
-            "significant |",
+            "| suite | baseline | baseline | agent | difference | b | c | p | significant |",
             "|---|---|---|---|---|---|---|---|---|",
         ]
         for c in rows:
@@ -299,26 +478,6 @@ def main(argv: list[str] | None = None) -> int:
                 f"{c['mcnemar']['c']} | {c['mcnemar']['p']:.3g} | "
                 f"{'yes' if c['significant'] else 'no'} |"
             )
-    lines += ["", "## Reading the results", ""]
-    for dyn, rows in comparisons.items():
-        fz = baselines[("fuzzy", dyn)]
-        n_rand = round(fz["random"]["success_rate"] * fz["random"]["n"])
-        better = [r for r in rows if r["significant"] and r["success_diff"] > 0]
-        worse = [r for r in rows if r["significant"] and r["success_diff"] < 0]
-        lines.append(
-            f"- {dyn} dynamics: the hand-designed cascade docks {n_rand} of "
-            f"{fz['random']['n']} `random` cases"
-            + (
-                ", so no agent can be significantly better there; "
-                if n_rand == fz["random"]["n"]
-                else "; "
-            )
-            + "the shipped agent is significantly better on "
-            + (", ".join(f"`{r['suite']}` (vs {r['baseline']})" for r in better) or "no suite")
-            + " and significantly worse on "
-            + (", ".join(f"`{r['suite']}` (vs {r['baseline']})" for r in worse) or "no suite")
-            + "."
-        )
     lines += ["", "![learning curves](learning_curves.png)", ""]
     (out / "RESULTS.md").write_text("\n".join(lines))
     print(f"wrote {out / 'RESULTS.md'}")

@@ -95,8 +95,97 @@ def test_shipped_configs_load():
     from pathlib import Path
 
     configs = sorted(Path(__file__).parents[1].glob("baselines/configs/*.toml"))
-    assert len(configs) >= 8
+    assert len(configs) >= 11
+    names = {c.stem for c in configs}
+    for need in ("ppo", "sac", "td3"):
+        assert {f"{need}_setpoint_paper", f"{need}_setpoint_kinematic"} <= names
+    assert {"sac_steer_paper", "ppo_steer_paper", "ppo_residual_paper"} <= names
     for c in configs:
         cfg = load_config(c)
         assert cfg["env"]["action_mode"] in ("setpoint", "steer", "residual")
         assert cfg["env"]["dynamics"] in ("paper", "kinematic")
+
+
+OFF_POLICY = """
+algo = "{algo}"
+seed = 1
+total_timesteps = 600
+[env]
+num_envs = 4
+action_mode = "setpoint"
+[hyperparams]
+learning_starts = 200
+batch_size = 64
+train_freq = 4
+gradient_steps = 2
+reward_scale = 0.5
+{extra}
+policy_kwargs = {{ net_arch = [16, 16] }}
+[eval]
+suites = ["hard", "random:strict"]
+episodes = 20
+seed = 7
+every = 400
+"""
+
+
+@pytest.mark.parametrize(
+    ("algo", "extra"),
+    [("SAC", "use_sde = true"), ("TD3", 'noise_type = "normal"\nnoise_std = 0.2')],
+)
+def test_off_policy_smoke_loads_with_sb3_alone(tmp_path, algo, extra):
+    import stable_baselines3 as sb3
+
+    cfg_path = tmp_path / "off.toml"
+    cfg_path.write_text(OFF_POLICY.format(algo=algo, extra=extra))
+    summary = train(load_config(cfg_path), out=tmp_path / "run")
+    ev = summary["evaluations"]
+    assert [e["timesteps"] for e in ev] == [400, 608]  # 600 rounded up to train_freq x 4 envs
+    # one rate per eval suite; the first suite's also under the old keys
+    assert set(ev[0]) >= {"success hard", "success random strict", "success_rate"}
+    assert ev[0]["success_rate"] == ev[0]["success hard"]
+    assert set(summary["fuzzy_all"]) == {"hard", "random strict"}
+    # reward_scale and the noise keys are not constructor arguments; the saved model loads
+    # with the algorithm's own load and acts on plain observations
+    model = getattr(sb3, algo).load(tmp_path / "run" / "model.zip", device="cpu")
+    obs = np.random.default_rng(0).uniform(-1, 1, (8, 4)).astype(np.float32)
+    a, _ = model.predict(obs, deterministic=True)
+    assert a.shape == (8, 1) and np.all(np.abs(a) <= 1)
+
+
+def test_env_table_passes_through_to_the_env(tmp_path, monkeypatch):
+    """[env] keys (start among them) reach TruckTrailerVecEnv's constructor unchanged."""
+    import truck_env.integrations.sb3 as adapter
+    from truck_env.training import sb3 as training_sb3
+
+    seen = {}
+    real = adapter.TruckTrailerVecEnv
+
+    def fake(**kwargs):
+        seen.update(kwargs)
+        kwargs.pop("start")
+        return real(**kwargs)
+
+    monkeypatch.setattr(adapter, "TruckTrailerVecEnv", fake)
+    venv = training_sb3.make_vec_env({"num_envs": 2, "action_mode": "steer", "start": "hard"}, 0)
+    venv.close()
+    assert seen == {"num_envs": 2, "action_mode": "steer", "start": "hard"}
+    p = tmp_path / "c.toml"
+    p.write_text('algo = "TD3"\nseed = 0\ntotal_timesteps = 1\n[env]\nstart = "hard"\n')
+    assert load_config(p)["env"]["start"] == "hard"
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ('[eval]\nsuites = ["hard", "nope"]', "bad entry"),
+        ('[eval]\nsuites = ["hard:loose"]', "bad entry"),
+        ('[eval]\nsuites = "hard"', "list of strings"),
+        ('[eval]\nsuite = "hard"\nsuites = ["hard"]', "not both"),
+    ],
+)
+def test_bad_eval_suites(tmp_path, text, match):
+    p = tmp_path / "c.toml"
+    p.write_text('algo = "SAC"\nseed = 0\ntotal_timesteps = 1\n' + text)
+    with pytest.raises(ValueError, match=match):
+        load_config(p)

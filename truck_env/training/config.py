@@ -10,9 +10,9 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from truck_env.evaluation.suites import make_suite
+from truck_env.evaluation.suites import SUITES, make_suite
 
-ALGOS = ("PPO", "SAC")
+ALGOS = ("PPO", "SAC", "TD3")
 
 
 ENV_KEYS = {
@@ -25,6 +25,12 @@ ENV_KEYS = {
     "tol_alpha",
     "max_episode_steps",
     "y_max",
+    # the start distribution and the robustness options of the core (passed through to the
+    # env's constructor; an env without them refuses them there)
+    "start",
+    "randomize",
+    "obs_noise",
+    "steer_rate",
 }
 
 
@@ -34,7 +40,9 @@ TOP_KEYS = {
 }  # fmt: skip
 
 
-EVAL_KEYS = {"suite", "episodes", "seed", "every"}
+# suite: one suite name, or suites: a list of "name" or "name:tolerance" (e.g.
+# ["hard", "random:strict"]); every suite gets the same episodes and seed.
+EVAL_KEYS = {"suite", "suites", "episodes", "seed", "every"}
 
 
 def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, Any]:
@@ -50,12 +58,22 @@ def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, A
 
 
 def eval_suite(ev: dict[str, Any]):
-    """The fixed suite of a config's ``[eval]`` table."""
-    return make_suite(
-        ev.get("suite", "random"),
-        episodes=int(ev.get("episodes", 500)),
-        seed=int(ev.get("seed", 12345)),
-    )
+    """The fixed suite of a config's ``[eval]`` table (its first, if it names several)."""
+    return eval_suites(ev)[0][1]
+
+
+def eval_suites(ev: dict[str, Any]) -> list[tuple[str, Any, str]]:
+    """The ``[eval]`` table's suites as (label, suite, tolerance): ``suites = ["hard",
+    "random:strict"]`` or the single ``suite`` (default ``random``, the env's tolerance)."""
+    names = ev.get("suites") or [ev.get("suite", "random")]
+    out = []
+    for item in names:
+        name, _, tol = str(item).partition(":")
+        suite = make_suite(
+            name, episodes=int(ev.get("episodes", 500)), seed=int(ev.get("seed", 12345))
+        )
+        out.append((str(item).replace(":", " "), suite, tol or ""))
+    return out
 
 
 def eval_kwargs(env_cfg: dict[str, Any]) -> dict[str, Any]:
@@ -96,6 +114,18 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ValueError(
             f"{p}: unknown [eval] keys {sorted(set(ev) - EVAL_KEYS)}: allowed {sorted(EVAL_KEYS)}"
         )
+    if "suite" in ev and "suites" in ev:
+        raise ValueError(f"{p}: [eval] takes suite or suites, not both")
+    suites = ev.get("suites", [])
+    if not isinstance(suites, list) or not all(isinstance(x, str) for x in suites):
+        raise ValueError(f"{p}: [eval] suites must be a list of strings, got {suites!r}")
+    for item in suites:
+        name, _, tol = item.partition(":")
+        if name not in SUITES or tol not in ("", "standard", "strict"):
+            raise ValueError(
+                f"{p}: [eval] suites: bad entry {item!r}: allowed a suite of {', '.join(SUITES)}"
+                ", optionally followed by :standard or :strict"
+            )
     cfg.setdefault("hyperparams", {})
     cfg["name"] = p.stem
     return cfg

@@ -28,7 +28,8 @@ wall time, success rate with its Wilson interval, the fuzzy baseline's on the sa
 ``train.json`` (config, seed, steps, wall time, machine). ``--tensorboard DIR`` logs there too.
 
 Models act on the plain env's observations (no normalisation wrapper), so
-``PPO.load("model.zip").predict(obs)`` works with SB3 alone.
+``PPO.load("model.zip").predict(obs)`` (``SAC.load``, ``TD3.load``) works with SB3 alone;
+``reward_scale`` in ``[hyperparams]`` scales only what the agent learns from.
 """
 
 from __future__ import annotations
@@ -40,34 +41,107 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from truck_env.evaluation.policy import resolve_policies, sb3_policy
 from truck_env.evaluation.report import machine
 from truck_env.evaluation.runner import evaluate
-from truck_env.training.config import eval_kwargs, eval_suite
+from truck_env.training.config import eval_kwargs, eval_suites
+
+#: Keys of ``[hyperparams]`` that are not the algorithm's constructor arguments (RL Zoo
+#: style): ``reward_scale`` multiplies every reward the agent learns from (a fixed factor, no
+#: running statistics, so the saved model acts on the plain env); ``noise_type`` ("normal" or
+#: "ornstein-uhlenbeck") and ``noise_std`` make TD3's (or SAC's) ``action_noise``; for OU,
+#: ``noise_theta`` (default 0.1) is the per-step pull to zero (correlation time 1 / theta
+#: steps) and ``noise_std`` the stationary standard deviation.
+EXTRA_HYPERPARAMS = ("reward_scale", "noise_type", "noise_std", "noise_theta")
 
 
-def make_vec_env(env_cfg: dict[str, Any], seed: int):
+def make_vec_env(env_cfg: dict[str, Any], seed: int, reward_scale: float = 1.0):
     from stable_baselines3.common.vec_env import VecMonitor
 
     from truck_env.integrations.sb3 import TruckTrailerVecEnv
 
     venv = TruckTrailerVecEnv(**env_cfg)
     venv.seed(seed)
-    return VecMonitor(venv)
+    venv = VecMonitor(venv)  # episode returns of the env's own reward
+    if reward_scale != 1.0:
+        venv = _scaled(venv, reward_scale)
+    return venv
+
+
+def _scaled(venv, scale: float):
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class ScaleReward(VecEnvWrapper):
+        """Rewards times a fixed factor; observations, dones and infos untouched."""
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            return obs, rewards * np.float32(scale), dones, infos
+
+    return ScaleReward(venv)
+
+
+def algo_kwargs(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], float]:
+    """The algorithm's constructor arguments from ``[hyperparams]`` and the reward scale."""
+    hp = dict(hyperparams)
+    scale = float(hp.pop("reward_scale", 1.0))
+    noise_type = hp.pop("noise_type", None)
+    noise_std = hp.pop("noise_std", None)
+    theta = float(hp.pop("noise_theta", 0.1))
+    if noise_type is not None or noise_std is not None:
+        from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+        kind = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
+        if (noise_type or "normal") not in kind:
+            raise ValueError(f"noise_type must be one of {', '.join(kind)}, got {noise_type!r}")
+        std = float(0.1 if noise_std is None else noise_std)
+        if noise_type == "ornstein-uhlenbeck":  # x' = x - theta x + sigma eps (dt = 1)
+            sigma = std * np.sqrt(2 * theta - theta**2)
+            hp["action_noise"] = OrnsteinUhlenbeckActionNoise(
+                np.zeros(1), sigma * np.ones(1), theta=theta, dt=1.0
+            )
+        else:
+            hp["action_noise"] = NormalActionNoise(np.zeros(1), std * np.ones(1))
+    return hp, scale
 
 
 class SuiteEval:
-    """Evaluates a model on a fixed suite, beside the fuzzy baseline on the same cases."""
+    """Evaluates a model on the ``[eval]`` table's fixed suites (``suites = ["hard",
+    "random:strict"]``, each with the env's or its own tolerance), beside the fuzzy baseline on
+    the same cases."""
 
     def __init__(self, env_cfg: dict[str, Any], eval_cfg: dict[str, Any]):
-        self.suite = eval_suite(eval_cfg)
         self.mode = env_cfg.get("action_mode", "setpoint")
-        self.kw = eval_kwargs(env_cfg)
+        base = eval_kwargs(env_cfg)
+        self.suites = []
+        for label, suite, tol in eval_suites(eval_cfg):
+            kw = dict(base)
+            if tol:
+                kw.update(tolerance=tol, tol_x=None, tol_alpha=None)
+            self.suites.append((label, suite, kw))
+        self.label, self.suite, self.kw = self.suites[0]
         self._evaluate, self._policy = evaluate, sb3_policy
-        fuzzy = evaluate(resolve_policies(["fuzzy"]), self.suite, **self.kw)
-        self.fuzzy = fuzzy["policies"][0]["metrics"]
+        self.fuzzy_all = {
+            label: evaluate(resolve_policies(["fuzzy"]), suite, **kw)["policies"][0]["metrics"]
+            for label, suite, kw in self.suites
+        }
+        self.fuzzy = self.fuzzy_all[self.label]
+
+    def all(self, model) -> dict[str, dict[str, Any]]:
+        """Metrics per suite label."""
+        pol = self._policy(model, self.mode, "agent")
+        return {
+            label: self._evaluate([pol], suite, **kw)["policies"][0]["metrics"]
+            for label, suite, kw in self.suites
+        }
 
     def __call__(self, model) -> dict[str, Any]:
+        """Metrics on the first suite."""
         report = self._evaluate([self._policy(model, self.mode, "agent")], self.suite, **self.kw)
         return report["policies"][0]["metrics"]
 
@@ -83,7 +157,8 @@ def _callback(run_dir: Path, suite_eval: SuiteEval | None, every: int, n_envs: i
             self.next_at = every
 
         def _evaluate(self) -> None:
-            m = suite_eval(self.model)
+            per = suite_eval.all(self.model)
+            m = per[suite_eval.label]
             row = {
                 "timesteps": self.num_timesteps,
                 "wall_s": round(time.perf_counter() - t0, 2),
@@ -92,15 +167,19 @@ def _callback(run_dir: Path, suite_eval: SuiteEval | None, every: int, n_envs: i
                 "ci_high": m["success_ci95"][1],
                 "fuzzy_success_rate": suite_eval.fuzzy["success_rate"],
             }
+            if len(per) > 1:  # every suite's rate, the first's again under its label
+                row.update({f"success {k}": v["success_rate"] for k, v in per.items()})
             self.rows.append(row)
-            self.logger.record("eval/success_rate", m["success_rate"])
-            self.logger.record("eval/fuzzy_success_rate", suite_eval.fuzzy["success_rate"])
+            for k, v in per.items():
+                self.logger.record(f"eval/success {k}", v["success_rate"])
+                self.logger.record(f"eval/fuzzy {k}", suite_eval.fuzzy_all[k]["success_rate"])
             with open(run_dir / "evaluations.csv", "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=list(row))
                 w.writeheader()
                 w.writerows(self.rows)
-            if m["success_rate"] > self.best:
-                self.best = m["success_rate"]
+            score = float(np.mean([v["success_rate"] for v in per.values()]))
+            if score > self.best:  # the mean over the eval suites
+                self.best = score
                 self.model.save(run_dir / "best_model.zip")
 
         def _on_step(self) -> bool:
@@ -146,9 +225,9 @@ def train(
     env_cfg = dict(config["env"])
     env_cfg.setdefault("num_envs", 16)
     torch.set_num_threads(1)
-    venv = make_vec_env(env_cfg, seed)
+    hp, scale = algo_kwargs(config["hyperparams"])
+    venv = make_vec_env(env_cfg, seed, scale)
     algo = getattr(sb3, config["algo"])
-    hp = dict(config["hyperparams"])
     model = algo("MlpPolicy", venv, seed=seed, verbose=verbose, tensorboard_log=tensorboard,
                  device="cpu", **hp)  # fmt: skip
     ev = config.get("eval", {})
@@ -168,6 +247,9 @@ def train(
         "machine": machine(),
         "evaluations": evalcb.rows,
         "fuzzy": None if suite_eval is None else suite_eval.fuzzy["success_rate"],
+        "fuzzy_all": None
+        if suite_eval is None
+        else {k: v["success_rate"] for k, v in suite_eval.fuzzy_all.items()},
         "model": str(run_dir / "model.zip"),
     }
     (run_dir / "train.json").write_text(json.dumps(summary, indent=2))
