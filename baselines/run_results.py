@@ -128,15 +128,20 @@ def run_one(name: str, seed: int, runs: str, timesteps: int | None, scratch: str
     s = train(cfg, seed=seed, total_timesteps=timesteps, out=Path(scratch) / f"{name}-s{seed}")
     env = cfg["env"]
     dyn, mode = env.get("dynamics", "paper"), env["action_mode"]
-    policy = load_sb3(s["model"], cfg["algo"], mode)
+    # The run's agent: the best of its periodic evaluations on the training-time suites
+    # (seed 12345, disjoint from the reported and validation suites), else the final model.
+    best = Path(s["model"]).with_name("best_model.zip")
+    model = best if best.is_file() else Path(s["model"])
+    policy = load_sb3(str(model), cfg["algo"], mode)
     policy.name = name
     metrics = {k: _slim(v) for k, v in _evaluate(policy, dyn, SUITES + VALIDATION).items()}
     dest.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(s["model"], dest / "model.zip")
+    shutil.copyfile(model, dest / "model.zip")
     run = {
         "config": name, "algo": cfg["algo"], "mode": mode, "dynamics": dyn, "seed": seed,
         "config_digest": config_digest(cfg), "env": env, "hyperparams": cfg["hyperparams"],
-        "timesteps": s["total_timesteps"], "train_wall_s": s["wall_s"],
+        "timesteps": s["total_timesteps"], "train_wall_s": s["wall_s"], "agent": model.name,
+        "agent_timesteps": _best_step(s["evaluations"]) if model == best else s["total_timesteps"],
         "wall_s": round(time.perf_counter() - t0, 1), "machine": machine(),
         "evaluations": s["evaluations"], "fuzzy_train_eval": s.get("fuzzy_all") or s["fuzzy"],
         "metrics": metrics,
@@ -145,6 +150,20 @@ def run_one(name: str, seed: int, runs: str, timesteps: int | None, scratch: str
     tmp.write_text(json.dumps(run, indent=1, default=str))
     os.replace(tmp, dest / "run.json")  # a run counts as finished only once this exists
     return run
+
+
+def _best_step(rows: list[dict]) -> int | None:
+    """The timesteps of the first evaluation with the best mean over the eval suites (the
+    one ``best_model.zip`` was saved at)."""
+    if not rows:
+        return None
+
+    def score(e):
+        per = [v for k, v in e.items() if k.startswith("success ")]
+        return float(np.mean(per)) if per else e["success_rate"]
+
+    best = max(score(e) for e in rows)
+    return next(e["timesteps"] for e in rows if score(e) == best)
 
 
 def _stored(runs: Path, name: str, seed: int, digest: str | None) -> dict | None:
@@ -311,7 +330,7 @@ def main(argv: list[str] | None = None) -> int:
     runs_dir = Path(args.runs)
     runs_dir.mkdir(parents=True, exist_ok=True)
     digests = {n: config_digest(load_config(HERE / "configs" / f"{n}.toml")) for n in all_names}
-    todo = [(n, s) for n in names for s in args.seeds
+    todo = [(n, s) for s in args.seeds for n in names  # seed 0 of every config first
             if _stored(runs_dir, n, s, None if args.timesteps else digests[n]) is None]  # fmt: skip
     if args.report_only:
         todo = []

@@ -72,7 +72,8 @@ def eval_suites(ev: dict[str, Any]) -> list[tuple[str, Any, str]]:
         suite = make_suite(
             name, episodes=int(ev.get("episodes", 500)), seed=int(ev.get("seed", 12345))
         )
-        out.append((str(item).replace(":", " "), suite, tol or ""))
+        # labels as the reports name them: "hard", "random strict"
+        out.append((name + (" strict" if tol == "strict" else ""), suite, tol or ""))
     return out
 
 
