@@ -402,9 +402,15 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
             f"`{lb}` = {n}{f' --episodes {e}' if e else ''} --seed {s} --tolerance {t}"
             for lb, n, e, s, t in SUITES
         )
-        + '. Every agent trains on `start = "hard"` where its config says so (see the '
-        "configs) and is evaluated during training on `hard` and `random` strict with seed "
-        "12345 (500 cases each). The shipped agents are chosen on the validation suites "
+        + ". Training starts: "
+        + "; ".join(
+            sorted(
+                {f"`{r['config']}` {r['env'].get('start', 'random (default box)')}" for r in runs}
+            )
+        )
+        + ". Every agent is evaluated during training on `hard` and `random` strict with seed "
+        "12345 (500 cases each), and a run's agent is its best checkpoint there (the step in "
+        "the `agent at` column). The shipped agents are chosen on the validation suites "
         + "; ".join(
             f"`{lb}` = {n} --episodes {e} --seed {s} --tolerance {t}"
             for lb, n, e, s, t in VALIDATION
@@ -462,15 +468,16 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
         + " | ".join(lab)
         + " | "
         + " | ".join(vlab)
-        + " | training steps | train s | wall s |",
-        "|---|---|" + "---|" * (len(lab) + len(vlab) + 3),
+        + " | training steps | agent at | train s | wall s |",
+        "|---|---|" + "---|" * (len(lab) + len(vlab) + 4),
     ]
     for r in sorted(runs, key=lambda r: (r["config"], r["seed"])):
         m = r["metrics"]
         lines.append(
             f"| `{r['config']}` | {r['seed']} | "
             + " | ".join(_fmt_rate(m[lb]) for lb in lab + vlab)
-            + f" | {r['timesteps']} | {r['train_wall_s']:.0f} | {r['wall_s']:.0f} |"
+            + f" | {r['timesteps']} | {r.get('agent_timesteps') or '-'} | "
+            f"{r['train_wall_s']:.0f} | {r['wall_s']:.0f} |"
         )
     if shipped:
         lines += ["", "## Shipped agents (chosen on the validation suites, seed 777)", ""]
@@ -497,6 +504,31 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
                 f"{c['mcnemar']['c']} | {c['mcnemar']['p']:.3g} | "
                 f"{'yes' if c['significant'] else 'no'} |"
             )
+    lines += ["", "## Issue 15's targets (from the runs above)", ""]
+    for name in sorted({r["config"] for r in runs}):
+        rs = [r for r in runs if r["config"] == name]
+        if rs[0]["algo"] in ("SAC", "TD3") and rs[0]["mode"] == "setpoint":
+            m = float(np.mean([r["metrics"]["random"]["success_rate"] for r in rs]))
+            lines.append(f"- `{name}` mean `random` over {len(rs)} seeds >= 0.99: {m:.3f} "
+                         f"({'met' if m >= 0.99 else 'not met'})")  # fmt: skip
+    for k, v in shipped.items():
+        r = next((r for r in runs if r["config"] == v["config"] and r["seed"] == v["seed"]), None)
+        if r is None:
+            continue
+        m = r["metrics"]
+        hard, strict = m["hard"]["success_rate"], m["random strict"]["success_rate"]
+        ce = ceil.get((v["dynamics"], v["mode"], "hard"))
+        if v["mode"] == "setpoint" and ce is not None:
+            ok_h = "met" if hard >= ce - 0.015 else "not met"
+            ok_s = "met" if strict >= 0.99 else "not met"
+            lines.append(
+                f"- shipped {k}: `hard` {hard:.3f} within 0.015 of the ceiling "
+                f"{ce:.3f}: {ok_h}; `random` strict {strict:.3f} >= 0.99: {ok_s}"
+            )
+        elif v["mode"] == "steer":
+            lines.append(f"- shipped {k}: `hard` {hard:.3f} >= 0.98: "
+                         f"{'met' if hard >= 0.98 else 'not met'}; `random` strict {strict:.3f}"
+                         f" >= 0.99: {'met' if strict >= 0.99 else 'not met'}")  # fmt: skip
     lines += ["", "![learning curves](learning_curves.png)", ""]
     (out / "RESULTS.md").write_text("\n".join(lines))
     print(f"wrote {out / 'RESULTS.md'}")
