@@ -189,3 +189,47 @@ def test_bad_eval_suites(tmp_path, text, match):
     p.write_text('algo = "SAC"\nseed = 0\ntotal_timesteps = 1\n' + text)
     with pytest.raises(ValueError, match=match):
         load_config(p)
+
+
+def _run_results():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "baselines" / "run_results.py"
+    spec = importlib.util.spec_from_file_location("run_results", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_run_results_ceilings_and_resume(tmp_path):
+    """The table's ceilings come from the shipped labels; a stored run counts as finished
+    only with run.json and the config's current digest; validation seeds are disjoint."""
+    import json
+
+    rr = _run_results()
+    hard = next(s for s in rr.SUITES if s[0] == "hard")
+    assert rr.ceiling(hard, "paper", "setpoint")["rate"] == pytest.approx(1934 / 2000)
+    assert rr.ceiling(hard, "paper", "residual")["rate"] == pytest.approx(1934 / 2000)
+    assert rr.ceiling(hard, "paper", "steer")["rate"] == pytest.approx(1984 / 2000)
+    reported = {s[3] for s in rr.SUITES} | {12345}
+    assert not reported & {v[3] for v in rr.VALIDATION}
+    cfg = load_config(_configs_dir() / "sac_setpoint_paper.toml")
+    digest = rr.config_digest(cfg)
+    (tmp_path / "sac_setpoint_paper-s0").mkdir()
+    assert rr._stored(tmp_path, "sac_setpoint_paper", 0, digest) is None
+    (tmp_path / "sac_setpoint_paper-s0" / "run.json").write_text(
+        json.dumps({"config_digest": digest, "seed": 0})
+    )
+    assert rr._stored(tmp_path, "sac_setpoint_paper", 0, digest)["seed"] == 0
+    assert rr._stored(tmp_path, "sac_setpoint_paper", 0, "another") is None
+    rows = [{"timesteps": 10, "success hard": 0.5, "success random strict": 0.7},
+            {"timesteps": 20, "success hard": 0.7, "success random strict": 0.5},
+            {"timesteps": 30, "success hard": 0.9, "success random strict": 0.4}]  # fmt: skip
+    assert rr._best_step(rows) == 30
+
+
+def _configs_dir():
+    from pathlib import Path
+
+    return Path(__file__).parents[1] / "baselines" / "configs"
