@@ -22,6 +22,13 @@
 //! Above [`Batch::parallel_threshold`] envs (default [`PARALLEL_THRESHOLD`]) the work is split
 //! across rayon's threads; every env is independent, so results do not depend on the split.
 //!
+//! With any of the options of [`crate::task::Extras`] on (a randomised rig, observation noise,
+//! a steering rate limit: [`TaskConfig::has_options`]), each env also carries its
+//! [`Extras`] and the batch steps every env with the scalar code of [`Episode::step`]
+//! (`Extras::advance`, no vectorised pass; threads and their tuner as without options), so
+//! env `i` is still a single `Episode` seeded alike, bit for bit; without options nothing of
+//! this is allocated or run.
+//!
 //! Modules: `kernel` steps the envs (a block of 64 at a time, the dynamics vectorised), `tuner`
 //! picks threaded or serial stepping for large batches, `episodes` runs whole episodes of a
 //! Rust-side policy over a batch ([`run_episodes`]); this one holds [`Batch`] itself.
@@ -36,10 +43,13 @@ use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
 
 use crate::control::{check_tracker, ActionMode, SetpointTracker};
-use crate::dynamics::State;
+use crate::dynamics::{Params, State};
 use crate::error::{Error, Result};
-use crate::task::{action_to_deg, observe, potential, sample_state, Outcome, TaskConfig, OBS_DIM};
-pub use episodes::{run_episodes, EpisodeRecord};
+use crate::task::{
+    action_to_deg, observe, potential, sample_state, Extras, ExtrasSnapshot, Outcome, ResetRange,
+    TaskConfig, OBS_DIM,
+};
+pub use episodes::{run_episodes, run_episodes_seeded, EpisodeRecord};
 pub use kernel::kernel_isa;
 use kernel::{Lanes, Shared};
 use tuner::Tuner;
@@ -114,6 +124,8 @@ pub struct BatchSnapshot {
     pub started: bool,
     pub rng_seeds: Vec<[u8; 32]>,
     pub rng_word_pos: Vec<u128>,
+    /// Per env, the options' state (empty when no option is on).
+    pub extras: Vec<ExtrasSnapshot>,
 }
 
 /// N rigs under one configuration and action mode, each with its own reset RNG.
@@ -132,6 +144,8 @@ pub struct Batch {
     steps: Vec<u32>,
     outcome: Vec<Outcome>,
     rng: Vec<ChaCha8Rng>,
+    /// Per env when `cfg.has_options()`, else empty.
+    extras: Vec<Extras>,
     started: bool,
     parallel_threshold: usize,
     autotune: bool,
@@ -195,6 +209,11 @@ impl Batch {
             steps: vec![0; n],
             outcome: vec![Outcome::Running; n],
             rng: vec![ChaCha8Rng::seed_from_u64(0); n],
+            extras: if cfg.has_options() {
+                vec![Extras::new(&cfg, 0); n]
+            } else {
+                Vec::new()
+            },
             started: false,
             parallel_threshold: PARALLEL_THRESHOLD,
             autotune: true,
@@ -234,6 +253,15 @@ impl Batch {
     pub fn outcomes(&self) -> &[Outcome] {
         &self.outcome
     }
+    /// Env `i`'s rig in its current episode (the configuration's unless randomised).
+    pub fn params(&self, i: usize) -> Params {
+        self.extras.get(i).map_or(self.cfg.params, |e| e.params)
+    }
+    /// Env `i`'s steering angle applied in its last step (0 after a reset), when an option
+    /// is on (`None` otherwise: it is not kept).
+    pub fn last_theta_deg(&self, i: usize) -> Option<f64> {
+        self.extras.get(i).map(|e| e.theta_deg)
+    }
 
     /// Batches of at least `n` envs are stepped on several threads (`usize::MAX`: never).
     pub fn set_parallel_threshold(&mut self, n: usize) {
@@ -256,15 +284,18 @@ impl Batch {
     /// Reseeds env `i`'s reset RNG with `seeds[i]`, exactly as `Episode::seed`.
     pub fn seed(&mut self, seeds: &[u64]) -> Result<()> {
         check_len("seeds", seeds.len(), self.len())?;
-        for (r, &s) in self.rng.iter_mut().zip(seeds) {
-            *r = ChaCha8Rng::seed_from_u64(s);
+        for (i, &s) in seeds.iter().enumerate() {
+            self.seed_one(i, s);
         }
         Ok(())
     }
 
-    /// Reseeds one env's reset RNG.
+    /// Reseeds one env's reset RNG (and its options' generators).
     pub fn seed_one(&mut self, i: usize, seed: u64) {
         self.rng[i] = ChaCha8Rng::seed_from_u64(seed);
+        if let Some(e) = self.extras.get_mut(i) {
+            e.seed(seed);
+        }
     }
 
     fn begin(&mut self, i: usize, s: State) {
@@ -275,15 +306,32 @@ impl Batch {
         self.phi[i] = potential(&s);
         self.steps[i] = 0;
         self.outcome[i] = Outcome::Running;
+        if let Some(e) = self.extras.get_mut(i) {
+            e.begin(&self.cfg, &s);
+        }
     }
 
     /// Starts a new episode in every env, drawn from each env's RNG (as `Episode::reset_random`).
     pub fn reset_random(&mut self) {
+        let range = self.cfg.reset;
+        self.reset_random_from(&range);
+    }
+
+    fn reset_random_from(&mut self, range: &ResetRange) {
         for i in 0..self.len() {
-            let s = sample_state(&mut self.rng[i], &self.cfg.reset);
+            let s = sample_state(&mut self.rng[i], range);
             self.begin(i, s);
         }
         self.started = true;
+    }
+
+    /// Starts a new episode in every env drawn from `range` instead of the configured box
+    /// (for these episodes only: autoresets draw from the configured one), as
+    /// `Episode::reset_random_in`; validated first, nothing changes on error.
+    pub fn reset_random_in(&mut self, range: &ResetRange) -> Result<()> {
+        self.cfg.validate_start(range)?;
+        self.reset_random_from(range);
+        Ok(())
     }
 
     /// Starts every env from an exact state: `states_deg` is row-major `(N, 4)`,
@@ -312,8 +360,11 @@ impl Batch {
         let n = self.len();
         check_len("obs", obs.len(), OBS_DIM * n)?;
         for i in 0..n {
-            obs[i * OBS_DIM..(i + 1) * OBS_DIM]
-                .copy_from_slice(&observe(&self.cfg, &self.state(i)));
+            let o = match self.extras.get(i) {
+                Some(e) => e.obs,
+                None => observe(&self.cfg, &self.state(i)),
+            };
+            obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&o);
         }
         if let Some(sd) = state_deg {
             check_len("state", sd.len(), 4 * n)?;
@@ -383,6 +434,7 @@ impl Batch {
             steps: &mut self.steps,
             outcome: &mut self.outcome,
             rng: &mut self.rng,
+            extras: &mut self.extras,
             actions,
             out,
         };
@@ -408,6 +460,9 @@ impl Batch {
         filter(&mut self.steps, keep);
         filter(&mut self.outcome, keep);
         filter(&mut self.rng, keep);
+        if !self.extras.is_empty() {
+            filter(&mut self.extras, keep);
+        }
     }
 
     pub fn snapshot(&self) -> BatchSnapshot {
@@ -418,6 +473,7 @@ impl Batch {
             started: self.started,
             rng_seeds: self.rng.iter().map(|r| r.get_seed()).collect(),
             rng_word_pos: self.rng.iter().map(|r| r.get_word_pos()).collect(),
+            extras: self.extras.iter().map(Extras::snapshot).collect(),
         }
     }
 
@@ -428,15 +484,21 @@ impl Batch {
             && snap.steps.len() == n
             && snap.outcomes.len() == n
             && snap.rng_seeds.len() == n
-            && snap.rng_word_pos.len() == n;
+            && snap.rng_word_pos.len() == n
+            && snap.extras.len() == self.extras.len();
         if !ok {
             return Err(Error::Restore(format!(
-                "the snapshot is not of a batch of {n} envs"
+                "the snapshot is not of a batch of {n} envs with these options"
             )));
         }
         if !snap.states.iter().all(State::is_finite) {
             return Err(Error::Restore("a state is not finite".into()));
         }
+        let mut extras = self.extras.clone();
+        for (i, (e, es)) in extras.iter_mut().zip(&snap.extras).enumerate() {
+            e.restore(es, snap.rng_seeds[i])?;
+        }
+        self.extras = extras;
         for (i, s) in snap.states.iter().enumerate() {
             self.x[i] = s.x;
             self.y[i] = s.y;
@@ -532,7 +594,130 @@ mod tests {
     }
 
     fn obs_of(e: &Episode) -> [f32; 4] {
-        observe(e.config(), e.state())
+        e.obs()
+    }
+
+    /// Configurations with every option on, alone and together.
+    fn option_cfgs() -> Vec<TaskConfig> {
+        let r = crate::task::Randomize {
+            v: Some((0.8, 1.2)),
+            cab_length: Some((1.5, 2.5)),
+            trailer_length: Some((6.0, 10.0)),
+        };
+        vec![
+            TaskConfig {
+                randomize: r,
+                ..cfg()
+            },
+            TaskConfig {
+                obs_noise: [2.0, 0.0, 3.0, 1.5],
+                ..cfg()
+            },
+            TaskConfig {
+                steer_rate_deg: Some(4.0),
+                ..cfg()
+            },
+            TaskConfig {
+                randomize: r,
+                obs_noise: [1.0; 4],
+                steer_rate_deg: Some(2.5),
+                model: Model::Kinematic,
+                reset: crate::task::ResetRange::HARD,
+                ..cfg()
+            },
+        ]
+    }
+
+    #[test]
+    fn batch_with_options_equals_episodes() {
+        for c in option_cfgs() {
+            assert!(c.has_options());
+            for auto in [Autoreset::NextStep, Autoreset::SameStep] {
+                for mode in [ActionMode::Steer, ActionMode::Hitch, ActionMode::Setpoint] {
+                    check_against_episodes_with(c, mode, auto, 12, 300);
+                }
+            }
+        }
+    }
+
+    /// Large enough for the threads (and the tuner's mix of threaded and serial steps).
+    #[test]
+    fn batch_with_options_threaded_equals_episodes() {
+        let c = option_cfgs()[3];
+        check_against_episodes_with(c, ActionMode::Setpoint, Autoreset::SameStep, 2048, 100);
+        check_against_episodes_with(c, ActionMode::Steer, Autoreset::NextStep, 2048, 100);
+        // Always threaded, against always serial.
+        let n = 2048;
+        let mut a = Batch::new(c, n, ActionMode::Steer, Autoreset::SameStep, None).unwrap();
+        a.seed(&(0..n as u64).collect::<Vec<_>>()).unwrap();
+        a.reset_random();
+        let mut b = a.clone();
+        a.set_parallel_threshold(usize::MAX);
+        b.set_parallel_threshold(1);
+        b.set_autotune(false);
+        let (mut ba, mut bb) = (Buf::new(n), Buf::new(n));
+        for t in 0..80 {
+            let acts: Vec<f64> = (0..n).map(|i| action(t, i)).collect();
+            a.step(&acts, ba.out()).unwrap();
+            b.step(&acts, bb.out()).unwrap();
+            assert_eq!(ba.obs, bb.obs);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&ba.fobs), bits(&bb.fobs));
+        }
+        assert_eq!(a.snapshot(), b.snapshot());
+    }
+
+    #[test]
+    fn options_snapshot_retain_and_start_boxes() {
+        let c = option_cfgs()[3];
+        let mut b = Batch::new(c, 5, ActionMode::Steer, Autoreset::SameStep, None).unwrap();
+        b.seed(&[1, 2, 3, 4, 5]).unwrap();
+        b.reset_random();
+        let mut buf = Buf::new(5);
+        for t in 0..40 {
+            let acts: Vec<f64> = (0..5).map(|i| action(t, i)).collect();
+            b.step(&acts, buf.out()).unwrap();
+        }
+        let snap = b.snapshot();
+        assert_eq!(snap.extras.len(), 5);
+        let mut c2 = Batch::new(c, 5, ActionMode::Steer, Autoreset::SameStep, None).unwrap();
+        c2.restore(&snap).unwrap();
+        let mut buf2 = Buf::new(5);
+        for t in 0..80 {
+            let acts: Vec<f64> = (0..5).map(|i| action(t, i)).collect();
+            b.step(&acts, buf.out()).unwrap();
+            c2.step(&acts, buf2.out()).unwrap();
+            assert_eq!(buf.obs, buf2.obs);
+            assert_eq!(buf.rew, buf2.rew);
+        }
+        // A snapshot of a batch without options does not fit one with them.
+        let plain = Batch::new(cfg(), 5, ActionMode::Steer, Autoreset::SameStep, None).unwrap();
+        assert!(c2.restore(&plain.snapshot()).is_err());
+        // Retain keeps each env's options' state with it.
+        let mut d = b.clone();
+        d.retain(&[false, true, false, true, true]);
+        assert_eq!(d.params(0), b.params(1));
+        assert_eq!(d.params(2), b.params(4));
+        // A start box for one reset, validated.
+        let tiny = crate::task::ResetRange {
+            x: (1.0, 2.0),
+            y: (50.0, 51.0),
+            alpha_deg: (0.0, 1.0),
+            beta_deg: (-1.0, 0.0),
+        };
+        b.reset_random_in(&tiny).unwrap();
+        for i in 0..5 {
+            let [x, y, _, _] = b.state(i).to_degrees();
+            assert!((1.0..=2.0).contains(&x) && (50.0..=51.0).contains(&y));
+        }
+        let bad = crate::task::ResetRange {
+            x: (-200.0, 0.0),
+            ..tiny
+        };
+        let before = b.snapshot();
+        let e = b.reset_random_in(&bad).unwrap_err().to_string();
+        assert!(e.contains("start x"), "{e}");
+        assert_eq!(b.snapshot(), before);
     }
 
     /// Env i of a batch against a single Episode seeded alike, reset whenever it ends.
