@@ -341,7 +341,11 @@ def main(argv: list[str] | None = None) -> int:
                     (n, s) for n, s in todo}  # fmt: skip
             for f in as_completed(futs):
                 n, s = futs[f]
-                r = f.result()
+                try:
+                    r = f.result()
+                except Exception as e:  # noqa: BLE001 - one failed run must not stop the table
+                    print(f"== {n} seed {s}: FAILED: {type(e).__name__}: {e}", flush=True)
+                    continue
                 print(f"== {n} seed {s}: {r['wall_s']:.0f} s; "
                       + ", ".join(f"{k} {_fmt_rate(m)}" for k, m in r["metrics"].items()),
                       flush=True)  # fmt: skip
