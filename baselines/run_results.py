@@ -22,6 +22,7 @@ Every number in RESULTS.md comes from this script, the committed configs and the
 from __future__ import annotations
 
 import argparse
+import copy
 import hashlib
 import json
 import os
@@ -109,6 +110,17 @@ def config_digest(cfg: dict) -> str:
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def _digests(cfg: dict) -> set[str]:
+    """The config's digest, and the one runs stored before SB3's SAC stopped writing
+    ``use_sde = False`` into the config's ``policy_kwargs`` (train now passes a copy)."""
+    out = {config_digest(cfg)}
+    if cfg["algo"] == "SAC":
+        c = copy.deepcopy(cfg)
+        c["hyperparams"].setdefault("policy_kwargs", {})["use_sde"] = False
+        out.add(config_digest(c))
+    return out
+
+
 def _slim(metrics: dict) -> dict:
     return {k: v for k, v in metrics.items() if not isinstance(v, list | dict) or k in
             ("success_ci95", "outcome_counts")}  # fmt: skip
@@ -123,6 +135,7 @@ def run_one(name: str, seed: int, runs: str, timesteps: int | None, scratch: str
 
     torch.set_num_threads(1)
     cfg = load_config(HERE / "configs" / f"{name}.toml")
+    digest = config_digest(cfg)
     dest = Path(runs) / f"{name}-s{seed}"
     t0 = time.perf_counter()
     s = train(cfg, seed=seed, total_timesteps=timesteps, out=Path(scratch) / f"{name}-s{seed}")
@@ -139,7 +152,7 @@ def run_one(name: str, seed: int, runs: str, timesteps: int | None, scratch: str
     shutil.copyfile(model, dest / "model.zip")
     run = {
         "config": name, "algo": cfg["algo"], "mode": mode, "dynamics": dyn, "seed": seed,
-        "config_digest": config_digest(cfg), "env": env, "hyperparams": cfg["hyperparams"],
+        "config_digest": digest, "env": env, "hyperparams": cfg["hyperparams"],
         "timesteps": s["total_timesteps"], "train_wall_s": s["wall_s"], "agent": model.name,
         "agent_timesteps": _best_step(s["evaluations"]) if model == best else s["total_timesteps"],
         "wall_s": round(time.perf_counter() - t0, 1), "machine": machine(),
@@ -166,12 +179,12 @@ def _best_step(rows: list[dict]) -> int | None:
     return next(e["timesteps"] for e in rows if score(e) == best)
 
 
-def _stored(runs: Path, name: str, seed: int, digest: str | None) -> dict | None:
+def _stored(runs: Path, name: str, seed: int, digest: set[str] | None) -> dict | None:
     p = runs / f"{name}-s{seed}" / "run.json"
     if not p.is_file():
         return None
     r = json.loads(p.read_text())
-    if digest is not None and r.get("config_digest") != digest:
+    if digest is not None and r.get("config_digest") not in digest:
         return None
     return r
 
@@ -329,7 +342,7 @@ def main(argv: list[str] | None = None) -> int:
     names = args.configs or all_names
     runs_dir = Path(args.runs)
     runs_dir.mkdir(parents=True, exist_ok=True)
-    digests = {n: config_digest(load_config(HERE / "configs" / f"{n}.toml")) for n in all_names}
+    digests = {n: _digests(load_config(HERE / "configs" / f"{n}.toml")) for n in all_names}
     todo = [(n, s) for s in args.seeds for n in names  # seed 0 of every config first
             if _stored(runs_dir, n, s, None if args.timesteps else digests[n]) is None]  # fmt: skip
     if args.report_only:

@@ -215,14 +215,15 @@ def test_run_results_ceilings_and_resume(tmp_path):
     reported = {s[3] for s in rr.SUITES} | {12345}
     assert not reported & {v[3] for v in rr.VALIDATION}
     cfg = load_config(_configs_dir() / "sac_setpoint_paper.toml")
-    digest = rr.config_digest(cfg)
+    digest = rr._digests(cfg)
+    assert len(digest) == 2  # SAC: also the digest of runs stored with SB3's use_sde write
     (tmp_path / "sac_setpoint_paper-s0").mkdir()
     assert rr._stored(tmp_path, "sac_setpoint_paper", 0, digest) is None
     (tmp_path / "sac_setpoint_paper-s0" / "run.json").write_text(
-        json.dumps({"config_digest": digest, "seed": 0})
+        json.dumps({"config_digest": rr.config_digest(cfg), "seed": 0})
     )
     assert rr._stored(tmp_path, "sac_setpoint_paper", 0, digest)["seed"] == 0
-    assert rr._stored(tmp_path, "sac_setpoint_paper", 0, "another") is None
+    assert rr._stored(tmp_path, "sac_setpoint_paper", 0, {"another"}) is None
     rows = [{"timesteps": 10, "success hard": 0.5, "success random strict": 0.7},
             {"timesteps": 20, "success hard": 0.7, "success random strict": 0.5},
             {"timesteps": 30, "success hard": 0.9, "success random strict": 0.4}]  # fmt: skip

@@ -34,6 +34,7 @@ Models act on the plain env's observations (no normalisation wrapper), so
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import os
@@ -225,7 +226,8 @@ def train(
     env_cfg = dict(config["env"])
     env_cfg.setdefault("num_envs", 16)
     torch.set_num_threads(1)
-    hp, scale = algo_kwargs(config["hyperparams"])
+    # a deep copy: SB3 writes into policy_kwargs (SAC adds use_sde), the config stays as read
+    hp, scale = algo_kwargs(copy.deepcopy(config["hyperparams"]))
     venv = make_vec_env(env_cfg, seed, scale)
     algo = getattr(sb3, config["algo"])
     model = algo("MlpPolicy", venv, seed=seed, verbose=verbose, tensorboard_log=tensorboard,
