@@ -277,8 +277,12 @@ def _ship(runs: list[dict], runs_dir: Path, previous: dict) -> dict:
                 if old != dest:
                     old.unlink()
             shutil.copyfile(src, dest)
-        elif not dest.is_file():
-            print(f"warning: {src} missing (a fresh clone?); {mode} {dyn} not shipped")
+        else:
+            # The best run's model is not here (a fresh clone keeps only the shipped zips): the
+            # shipped file stays what it was, and so does the record of which run it is.
+            if dest.is_file() and f"{mode} {dyn}" in previous:
+                shipped[f"{mode} {dyn}"] = previous[f"{mode} {dyn}"]
+            print(f"warning: {src} missing (a fresh clone?); {mode} {dyn} not reshipped")
             continue
         shipped[f"{mode} {dyn}"] = {
             "config": best["config"], "algo": best["algo"], "seed": best["seed"],
