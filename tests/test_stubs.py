@@ -22,6 +22,8 @@ def _stub_names() -> tuple[set[str], dict[str, set[str]]]:
             }
         elif isinstance(node, ast.AnnAssign):
             top.add(node.target.id)
+        elif isinstance(node, ast.FunctionDef):
+            top.add(node.name)
     return top, classes
 
 

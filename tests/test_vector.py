@@ -7,12 +7,13 @@ import pickle
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import truck_env  # noqa: F401  (registers the env)
 from truck_env import ENV_ID, _core
 from truck_env.env import TruckTrailerEnv
-from truck_env.vector import TruckTrailerVectorEnv, core_seed
+from truck_env.vector import TruckTrailerVectorEnv, core_seed, core_seeds
 
 MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 
@@ -114,6 +115,23 @@ def test_documented_core_seed():
     env2 = TruckTrailerEnv()
     obs, _ = env2.reset(seed=77)
     assert np.array_equal(core.reset(None), obs)
+
+
+def test_core_seeds_match_gymnasium_seeding():
+    # The Rust derivation (numpy's SeedSequence + PCG64) against the installed numpy, over
+    # small, word-boundary, 64-bit and random seeds; beyond 64 bits it falls back to numpy.
+    rng = np.random.default_rng(3)
+    seeds = list(range(300)) + [2**31, 2**32 - 1, 2**32, 2**32 + 1, 2**63 - 1, 2**63, 2**64 - 1]
+    seeds += [int(s) for s in rng.integers(0, 2**63, 300)] + [
+        int(s) << 1 for s in rng.integers(0, 2**63, 50)
+    ]
+    seeds += [2**64, 2**100 + 7]
+    want = [int(seeding.np_random(s)[0].integers(0, 2**63)) for s in seeds]
+    assert core_seeds(seeds) == want
+    assert [core_seed(s) for s in seeds[:20]] == want[:20]
+    assert core_seeds(np.arange(5, dtype=np.int64)) == want[:5]
+    with pytest.raises(gym.error.Error, match="greater or equal to zero"):
+        core_seeds([-1])  # as gymnasium's own seeding
 
 
 def test_spaces_shapes_dtypes_and_metadata():

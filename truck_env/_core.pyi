@@ -29,6 +29,11 @@ State = tuple[float, float, float, float]
 #: A start box: (x, y, alpha, beta), each (lo, hi), degrees.
 StartBox = tuple[tuple[float, float], tuple[float, float], tuple[float, float], tuple[float, float]]
 
+def core_seeds(seeds: list[int]) -> npt.NDArray[np.uint64]:
+    """For each seed in [0, 2**64), ``gymnasium.utils.seeding.np_random(s)[0].integers(0,
+    2**63)``, bit for bit (numpy's SeedSequence and PCG64 in Rust); ``OverflowError`` for a
+    seed outside that range."""
+
 class TaskConfig:
     def __init__(
         self,

@@ -35,15 +35,26 @@ from truck_env.config import (
     task_kwargs,
 )
 
-__all__ = ["Core", "TruckTrailerVectorEnv", "core_seed"]
+__all__ = ["Core", "TruckTrailerVectorEnv", "core_seed", "core_seeds"]
 
 _OUTCOME_OBJ = np.array(OUTCOMES, dtype=object)
 DOCKED = OUTCOMES.index("docked")
 
 
 def core_seed(seed: int) -> int:
-    """The core RNG seed that ``TruckTrailerEnv().reset(seed=seed)`` gives its episode."""
-    return int(seeding.np_random(int(seed))[0].integers(0, 2**63))
+    """The core RNG seed that ``TruckTrailerEnv().reset(seed=seed)`` gives its episode:
+    ``gymnasium.utils.seeding.np_random(seed)[0].integers(0, 2**63)``."""
+    return core_seeds([seed])[0]
+
+
+def core_seeds(seeds: Sequence[int]) -> list[int]:
+    """``core_seed`` of each seed; computed in Rust (numpy's SeedSequence and PCG64, bit for
+    bit) for seeds in [0, 2**64), through Gymnasium otherwise (which rejects negative ones)."""
+    seeds = [int(s) for s in seeds]
+    try:
+        return _core.core_seeds(seeds).tolist()
+    except OverflowError:
+        return [int(seeding.np_random(s)[0].integers(0, 2**63)) for s in seeds]
 
 
 def _autoreset_mode(mode: Any) -> AutoresetMode:
@@ -136,7 +147,7 @@ class Core:
         self.paths = _Paths(self.n, self.same_step)
 
     def seed_all(self, seeds: Sequence[int]) -> None:
-        self.batch.seed([core_seed(s) for s in seeds])
+        self.batch.seed(core_seeds(seeds))
         self.seeded = True
 
     def reset(self, states: np.ndarray | None, start: Any = None):

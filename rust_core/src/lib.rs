@@ -10,6 +10,7 @@ pub mod error;
 pub mod fuzzy;
 pub mod infeasible;
 pub mod planner;
+pub mod seeding;
 pub mod task;
 
 #[cfg(feature = "python")]

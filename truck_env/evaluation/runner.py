@@ -94,7 +94,7 @@ from truck_env.evaluation.policy import Policy
 from truck_env.evaluation.report import SCHEMA
 from truck_env.evaluation.stats import compare, summarize
 from truck_env.evaluation.suites import Suite
-from truck_env.vector import TruckTrailerVectorEnv, core_seed
+from truck_env.vector import TruckTrailerVectorEnv, core_seeds
 
 #: ``run_episodes``'s backends: ``auto`` (fused for a policy with a Rust-side controller, else
 #: vector), ``fused`` (whole episodes in Rust), ``vector`` (one vector-env step per call),
@@ -256,7 +256,7 @@ def _run_fused(policy, cases, kw, record_paths, bar, seeds):
         kwargs["action_mode"],
         kwargs["flc_c"],
         record_paths,
-        seeds=[core_seed(s) for s in seeds],
+        seeds=core_seeds(seeds),
     )
     if bar is not None:
         bar.update(len(cases))

@@ -30,7 +30,7 @@ from truck_env.config import (
     parse_state,
     reset_options,
 )
-from truck_env.vector import DOCKED, Core, core_seed
+from truck_env.vector import DOCKED, Core, core_seeds
 
 __all__ = ["TruckTrailerVecEnv"]
 
@@ -181,7 +181,7 @@ class TruckTrailerVecEnv(VecEnv):
             c.seed_all([int(s) for _, s in given])
             return
         if given:
-            c.batch.seed_at([i for i, _ in given], [core_seed(int(s)) for _, s in given])
+            c.batch.seed_at([i for i, _ in given], core_seeds([s for _, s in given]))
         if not c.seeded:
             # As each unseeded TruckTrailerEnv would: a fresh random seed per sub-env.
             rng = np.random.default_rng()

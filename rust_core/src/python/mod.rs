@@ -51,5 +51,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<fuzzy::PyFuzzyPolicy>()?;
     m.add_class::<planner::PyPlanner>()?;
     m.add("PLANNER_ACTION_SCALE", crate::planner::ACTION_SCALE)?;
+    m.add_function(wrap_pyfunction!(core_seeds, m)?)?;
     Ok(())
+}
+
+/// `core_seeds(seeds)`: for each seed in `0..2**64`, the core RNG seed that
+/// `TruckTrailerEnv().reset(seed=s)` gives its episode (`crate::seeding::core_seed`), as a
+/// `uint64` array. A seed outside that range is an `OverflowError` from the conversion.
+#[pyfunction]
+fn core_seeds<'py>(py: Python<'py>, seeds: Vec<u64>) -> Bound<'py, numpy::PyArray1<u64>> {
+    let out: Vec<u64> = seeds.into_iter().map(crate::seeding::core_seed).collect();
+    numpy::PyArray1::from_vec(py, out)
 }
