@@ -590,3 +590,32 @@ def test_paper_without_matplotlib_is_one_line_and_exit_2(tmp_path, monkeypatch, 
         "'truck-env[plot]' (or --no-plot to print only)"
     )
     assert not (tmp_path / "png").exists()
+
+
+def test_rust_records_equal_the_python_record_builder():
+    # ``_records`` (Rust) against ``_record`` (the single-env runner's Python builder) on
+    # drawn values, a start on the dock (path_ratio None) and every outcome code.
+    from truck_env import _core
+    from truck_env.config import OUTCOMES
+    from truck_env.evaluation.runner import _record, _records
+
+    rng = np.random.default_rng(5)
+    n = 500
+    cases = rng.uniform(-100, 100, (n, 4))
+    cases[0, :2] = 0.0
+    codes = rng.integers(0, len(OUTCOMES), n).astype(np.uint8)
+    steps = rng.integers(0, 1000, n)
+    final = rng.normal(0, 3, (n, 4))
+    length = rng.uniform(0, 500, n)
+    got = _records(cases, codes, steps, final, length)
+    want = [
+        _record(i, cases[i], OUTCOMES[codes[i]], steps[i], final[i], length[i]) for i in range(n)
+    ]
+    assert got == want
+    assert [list(r) for r in got[:1]] == [list(want[0])]  # same keys, same order
+    assert got[0]["path_ratio"] is None
+    assert all(type(r["steps"]) is int and type(r["case"]) is int for r in got)
+    with pytest.raises(ValueError, match="codes must have shape"):
+        _core.episode_records(cases, codes[:-1], steps, final, length, length)
+    with pytest.raises(ValueError, match="is no outcome"):
+        _core.episode_records(cases, np.full(n, 200, dtype=np.uint8), steps, final, length, length)

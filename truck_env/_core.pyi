@@ -34,6 +34,18 @@ def core_seeds(seeds: list[int]) -> npt.NDArray[np.uint64]:
     2**63)``, bit for bit (numpy's SeedSequence and PCG64 in Rust); ``OverflowError`` for a
     seed outside that range."""
 
+def episode_records(
+    cases: npt.NDArray[np.float64],
+    codes: npt.NDArray[np.uint8],
+    steps: npt.NDArray[np.int64],
+    final_state: npt.NDArray[np.float64],
+    path_length: npt.NDArray[np.float64],
+    straight: npt.NDArray[np.float64],
+) -> list[dict[str, Any]]:
+    """The evaluation runner's episode records (``truck_env.evaluation.runner``), one dict per
+    row: case, start, outcome (the name of the code), steps, final, path_length, path_ratio
+    (``path_length / straight``, None where straight <= 0), docking_error."""
+
 class TaskConfig:
     def __init__(
         self,

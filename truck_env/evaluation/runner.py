@@ -79,6 +79,7 @@ from typing import Any
 
 import numpy as np
 
+from truck_env import _core
 from truck_env._core import __version__
 from truck_env.config import (
     OUTCOMES,
@@ -95,6 +96,8 @@ from truck_env.evaluation.report import SCHEMA
 from truck_env.evaluation.stats import compare, summarize
 from truck_env.evaluation.suites import Suite
 from truck_env.vector import TruckTrailerVectorEnv, core_seeds
+
+_CODE = {name: code for code, name in enumerate(OUTCOMES)}
 
 #: ``run_episodes``'s backends: ``auto`` (fused for a policy with a Rust-side controller, else
 #: vector), ``fused`` (whole episodes in Rust), ``vector`` (one vector-env step per call),
@@ -131,7 +134,24 @@ def _progress(total: int, desc: str, show: bool | None):
     return tqdm(total=total, desc=desc, file=sys.stderr, leave=False, unit="ep")
 
 
+def _records(cases, codes, steps, final, path_length) -> list[dict[str, Any]]:
+    """The episode records, built in Rust (``_core.episode_records``): the start's straight
+    distance comes from ``math.hypot`` here, as the records always had it."""
+    cases = np.ascontiguousarray(cases, dtype=np.float64)
+    straight = np.array([math.hypot(x, y) for x, y in cases[:, :2].tolist()], dtype=np.float64)
+    return _core.episode_records(
+        cases,
+        np.ascontiguousarray(codes, dtype=np.uint8),
+        np.ascontiguousarray(steps, dtype=np.int64),
+        np.ascontiguousarray(final, dtype=np.float64),
+        np.ascontiguousarray(path_length, dtype=np.float64),
+        straight,
+    )
+
+
 def _record(i, start, outcome, steps, final, path_length) -> dict[str, Any]:
+    """One record of the single-env runner (the batch runners build theirs with
+    ``_records``, which gives the same dict)."""
     x0, y0 = start[0], start[1]
     straight = math.hypot(x0, y0)
     xf, yf, af = final[0], final[1], final[2]
@@ -239,7 +259,8 @@ def _run_vector(policy, cases, kw, record_paths, bar, seeds):
             if bar is not None:
                 bar.update(int(new.sum()))
     env.close()
-    records = [_record(i, cases[i], outcome[i], steps[i], final[i], path[i]) for i in range(n)]
+    codes = np.array([_CODE[o] for o in outcome.tolist()], dtype=np.uint8)
+    records = _records(cases, codes, steps, final, path)
     paths = None
     if traj is not None:
         t = np.stack(traj)  # (T + 1, n, 2)
@@ -260,12 +281,7 @@ def _run_fused(policy, cases, kw, record_paths, bar, seeds):
     )
     if bar is not None:
         bar.update(len(cases))
-    names = [OUTCOMES[c] for c in codes.tolist()]
-    steps_l, final_l, path_l = steps.tolist(), final.tolist(), path.tolist()
-    records = [
-        _record(i, cases[i], names[i], steps_l[i], final_l[i], path_l[i]) for i in range(len(cases))
-    ]
-    return records, paths
+    return _records(cases, codes, steps, final, path), paths
 
 
 def _run_single(policy, cases, kw, record_paths, bar, seeds):

@@ -9,7 +9,8 @@
 //! - `episode`: `Episode`;
 //! - `batch`: `Batch`;
 //! - `fuzzy`: `Engine` and `FuzzyPolicy`;
-//! - `planner`: `Planner`.
+//! - `planner`: `Planner`;
+//! - `records`: `episode_records` (the evaluation runner's record dicts).
 
 mod batch;
 mod config;
@@ -17,6 +18,7 @@ mod convert;
 mod episode;
 mod fuzzy;
 mod planner;
+mod records;
 
 use pyo3::prelude::*;
 
@@ -52,6 +54,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<planner::PyPlanner>()?;
     m.add("PLANNER_ACTION_SCALE", crate::planner::ACTION_SCALE)?;
     m.add_function(wrap_pyfunction!(core_seeds, m)?)?;
+    m.add_function(wrap_pyfunction!(records::episode_records, m)?)?;
     Ok(())
 }
 

@@ -1,0 +1,98 @@
+//! `episode_records`: the evaluation runner's per-episode record dicts, built here in one
+//! call instead of one Python function call per episode (a 100k-case evaluation spent most of
+//! a second there).
+
+use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::intern;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use super::convert::not_contiguous;
+use crate::task::Outcome;
+
+/// The records of `n` episodes (`truck_env.evaluation.runner`'s format, keys in its order):
+/// `case` `i`, `start` (row `i` of `cases`), `outcome` (the name of `codes[i]`), `steps`,
+/// `final` (row `i` of `final_state`), `path_length`, `path_ratio` (`path_length /
+/// straight[i]`, `None` where `straight[i]` is not positive), `docking_error` (`sqrt(xf^2 +
+/// yf^2 + af^2)` of the final state). `straight` is the start's distance from the dock,
+/// computed by the caller (Python's `math.hypot`, whose rounding differs from libm's in a few
+/// cases in a thousand), so the records are the ones the Python builder made, bit for bit.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+pub fn episode_records<'py>(
+    py: Python<'py>,
+    cases: PyReadonlyArray2<'py, f64>,
+    codes: PyReadonlyArray1<'py, u8>,
+    steps: PyReadonlyArray1<'py, i64>,
+    final_state: PyReadonlyArray2<'py, f64>,
+    path_length: PyReadonlyArray1<'py, f64>,
+    straight: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyList>> {
+    let n = cases.shape()[0];
+    for (name, shape, want) in [
+        ("cases", cases.shape(), [n, 4].as_slice()),
+        ("codes", codes.shape(), &[n]),
+        ("steps", steps.shape(), &[n]),
+        ("final_state", final_state.shape(), &[n, 4]),
+        ("path_length", path_length.shape(), &[n]),
+        ("straight", straight.shape(), &[n]),
+    ] {
+        if shape != want {
+            return Err(PyValueError::new_err(format!(
+                "{name} must have shape {}, got {}",
+                super::convert::py_shape(want),
+                super::convert::py_shape(shape)
+            )));
+        }
+    }
+    let cases = cases.as_slice().map_err(|_| not_contiguous("cases"))?;
+    let codes = codes.as_slice().map_err(|_| not_contiguous("codes"))?;
+    let steps = steps.as_slice().map_err(|_| not_contiguous("steps"))?;
+    let fin = final_state
+        .as_slice()
+        .map_err(|_| not_contiguous("final_state"))?;
+    let length = path_length
+        .as_slice()
+        .map_err(|_| not_contiguous("path_length"))?;
+    let straight = straight
+        .as_slice()
+        .map_err(|_| not_contiguous("straight"))?;
+    let mut names = Vec::with_capacity(Outcome::ALL.len());
+    for o in Outcome::ALL {
+        names.push(pyo3::types::PyString::intern(py, o.name()));
+    }
+    let keys = [
+        intern!(py, "case"),
+        intern!(py, "start"),
+        intern!(py, "outcome"),
+        intern!(py, "steps"),
+        intern!(py, "final"),
+        intern!(py, "path_length"),
+        intern!(py, "path_ratio"),
+        intern!(py, "docking_error"),
+    ];
+    let out = PyList::empty(py);
+    for i in 0..n {
+        let code = codes[i];
+        let name = Outcome::from_code(code)
+            .map(|o| &names[o as usize])
+            .ok_or_else(|| PyValueError::new_err(format!("codes[{i}] = {code} is no outcome")))?;
+        let f = &fin[4 * i..4 * i + 4];
+        let d = PyDict::new(py);
+        d.set_item(keys[0], i)?;
+        d.set_item(keys[1], PyList::new(py, &cases[4 * i..4 * i + 4])?)?;
+        d.set_item(keys[2], name)?;
+        d.set_item(keys[3], steps[i])?;
+        d.set_item(keys[4], PyList::new(py, f)?)?;
+        d.set_item(keys[5], length[i])?;
+        if straight[i] > 0.0 {
+            d.set_item(keys[6], length[i] / straight[i])?;
+        } else {
+            d.set_item(keys[6], py.None())?;
+        }
+        d.set_item(keys[7], (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt())?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
