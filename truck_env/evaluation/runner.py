@@ -71,6 +71,7 @@ against them here.)
 
 from __future__ import annotations
 
+import gc
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -139,14 +140,22 @@ def _records(cases, codes, steps, final, path_length) -> list[dict[str, Any]]:
     distance comes from ``math.hypot`` here, as the records always had it."""
     cases = np.ascontiguousarray(cases, dtype=np.float64)
     straight = np.array([math.hypot(x, y) for x, y in cases[:, :2].tolist()], dtype=np.float64)
-    return _core.episode_records(
-        cases,
-        np.ascontiguousarray(codes, dtype=np.uint8),
-        np.ascontiguousarray(steps, dtype=np.int64),
-        np.ascontiguousarray(final, dtype=np.float64),
-        np.ascontiguousarray(path_length, dtype=np.float64),
-        straight,
-    )
+    # The records hold no reference cycles: the cyclic collector, which would otherwise run
+    # over every new dict many times, is paused while they are made (half the time).
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return _core.episode_records(
+            cases,
+            np.ascontiguousarray(codes, dtype=np.uint8),
+            np.ascontiguousarray(steps, dtype=np.int64),
+            np.ascontiguousarray(final, dtype=np.float64),
+            np.ascontiguousarray(path_length, dtype=np.float64),
+            straight,
+        )
+    finally:
+        if paused:
+            gc.enable()
 
 
 def _record(i, start, outcome, steps, final, path_length) -> dict[str, Any]:

@@ -81,7 +81,7 @@ class Suite:
             "version": self.version,
             "params": dict(self.params),
             "n": len(self),
-            "cases": [[float(v) for v in row] for row in self.cases],
+            "cases": np.asarray(self.cases, dtype=np.float64).tolist(),
         }
 
 
