@@ -234,3 +234,24 @@ def _configs_dir():
     from pathlib import Path
 
     return Path(__file__).parents[1] / "baselines" / "configs"
+
+
+def test_linear_schedule_strings(tmp_path):
+    # RL Zoo's "lin_<v>": a linear decay from v to 0, saved with the model (PPO.load alone).
+    from stable_baselines3 import PPO
+
+    from truck_env.training.sb3 import algo_kwargs
+
+    hp, _ = algo_kwargs({"learning_rate": "lin_3e-4", "clip_range": "lin_0.2", "gamma": 0.9})
+    assert hp["learning_rate"](1.0) == pytest.approx(3e-4)
+    assert hp["learning_rate"](0.25) == pytest.approx(7.5e-5)
+    assert hp["clip_range"](0.0) == 0.0 and hp["gamma"] == 0.9
+    for bad in ("lin_", "lin_x", "exp_3e-4", "lin_-1", "lin_nan"):
+        with pytest.raises(ValueError, match="hyperparams.learning_rate"):
+            algo_kwargs({"learning_rate": bad})
+    cfg_path = tmp_path / "lin.toml"
+    cfg_path.write_text(CONFIG.replace("n_epochs = 2", 'n_epochs = 2\nlearning_rate = "lin_1e-3"'))
+    train(load_config(cfg_path), out=tmp_path / "run", total_timesteps=2048)
+    model = PPO.load(tmp_path / "run" / "model.zip", device="cpu")
+    assert model.lr_schedule(1.0) == pytest.approx(1e-3)
+    assert model.lr_schedule(0.5) == pytest.approx(5e-4)

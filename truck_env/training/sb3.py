@@ -37,6 +37,7 @@ from __future__ import annotations
 import copy
 import csv
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -56,6 +57,31 @@ from truck_env.training.config import eval_kwargs, eval_suites
 #: ``noise_theta`` (default 0.1) is the per-step pull to zero (correlation time 1 / theta
 #: steps) and ``noise_std`` the stationary standard deviation.
 EXTRA_HYPERPARAMS = ("reward_scale", "noise_type", "noise_std", "noise_theta")
+
+#: Hyperparameters that take an RL Zoo schedule string: ``"lin_3e-4"`` decays linearly from
+#: 3e-4 at the start of training to 0 at its end (SB3's ``LinearSchedule``, saved with the
+#: model, so ``PPO.load`` needs nothing else).
+SCHEDULED = ("learning_rate", "clip_range", "clip_range_vf")
+
+
+def schedule(name: str, value: Any) -> Any:
+    """``value``, or the linear schedule a ``"lin_<float>"`` string names; another string is
+    a ``ValueError`` naming the hyperparameter."""
+    if not isinstance(value, str):
+        return value
+    head, _, num = value.partition("_")
+    try:
+        start = float(num)
+    except ValueError:
+        start = math.nan
+    if head != "lin" or not math.isfinite(start) or start <= 0:
+        raise ValueError(
+            f"hyperparams.{name} = {value!r}: allowed a number or 'lin_<positive number>' "
+            "(a linear decay to 0 over training)"
+        )
+    from stable_baselines3.common.utils import LinearSchedule
+
+    return LinearSchedule(start, 0.0, 1.0)
 
 
 def make_vec_env(env_cfg: dict[str, Any], seed: int, reward_scale: float = 1.0):
@@ -108,6 +134,9 @@ def algo_kwargs(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], float]:
             )
         else:
             hp["action_noise"] = NormalActionNoise(np.zeros(1), std * np.ones(1))
+    for name in SCHEDULED:
+        if name in hp:
+            hp[name] = schedule(name, hp[name])
     return hp, scale
 
 
