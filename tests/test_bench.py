@@ -72,7 +72,11 @@ def test_quick_run_reports_the_machine_the_kernel_and_every_target():
         "steer N=4096 vs CartPoleVectorEnv",
         "fused eval vs per-step eval (fuzzy)",
     ]
-    assert len(targets) == 8
+    assert len(targets) == 9
+    # The 100k-episode evaluation is not run in quick mode: no ratio, no pass.
+    assert r["eval 100k"] is None
+    big = targets["100k-episode fuzzy eval vs 5 s"]
+    assert math.isnan(big["ratio"]) and big["met"] is False and big["needed"] == 2.0
     assert [t["needed"] for t in r["targets"][:4]] == [0.5, 2.0, 2.0, 10.0]
     fused = targets["fused eval vs per-step eval (fuzzy)"]
     assert fused["ratio"] == pytest.approx(e["fused episodes/s"] / e["vector episodes/s"])
@@ -92,6 +96,13 @@ def test_quick_run_reports_the_machine_the_kernel_and_every_target():
     tail = text[text.index("\ntargets (") :]
     assert r["machine"]["cpu"] in tail.splitlines()[1] and _core.BATCH_KERNEL in tail
     marks = [line.split()[0] for line in tail.splitlines()[2:]]
-    assert len(marks) == 8 and set(marks) <= {"ok", "MISS"}
+    assert len(marks) == 9 and set(marks) <= {"ok", "MISS"}
     assert "MISS setpoint N=4096 vs steer N=4096" in text  # not run: no ratio
     json.dumps(r)  # the --json output is plain JSON
+
+
+def test_eval_100k_times_the_cli_evaluation():
+    r = bench.bench_eval_100k(episodes=300)
+    assert r["episodes"] == 300 and r["seconds"] > 0 and r["success_rate"] == 1.0
+    t = {x["target"]: x for x in bench.targets({"vector": {}, "single": {}, "eval 100k": r})}
+    assert t["100k-episode fuzzy eval vs 5 s"]["ratio"] == pytest.approx(5.0 / r["seconds"])

@@ -292,6 +292,22 @@ def bench_eval(n: int, repeats: int) -> dict[str, Any]:
     return out
 
 
+def bench_eval_100k(episodes: int = 100_000) -> dict[str, Any]:
+    """Wall seconds of what ``truck-env eval --policy fuzzy --suite random --episodes
+    100000`` does (suite, fused episodes, records, summary), once, in this process."""
+    from truck_env.evaluation.policy import resolve_policies
+    from truck_env.evaluation.runner import evaluate
+    from truck_env.evaluation.suites import make_suite
+
+    t0 = time.perf_counter()
+    suite = make_suite("random", episodes=episodes, seed=0)
+    report = evaluate(resolve_policies(["fuzzy"]), suite, progress=False)
+    seconds = time.perf_counter() - t0
+    (result,) = report["policies"]
+    rate = result["metrics"]["success_rate"]
+    return {"episodes": episodes, "seconds": seconds, "success_rate": rate}
+
+
 def run(quick: bool = False, sizes=SIZES, modes=MODES) -> dict[str, Any]:
     repeats = 3 if quick else 7
     seconds = 0.05 if quick else 0.25
@@ -300,6 +316,8 @@ def run(quick: bool = False, sizes=SIZES, modes=MODES) -> dict[str, Any]:
     results["vector"] = bench_vector(sizes, modes, seconds, repeats)
     results["fuzzy"] = bench_fuzzy(256, 256 if quick else 2048, 3 if quick else 5)
     results["eval"] = bench_eval(200 if quick else 2000, 3 if quick else 5)
+    # The 100k-episode evaluation of the issue (about 17M steps): skipped in quick runs.
+    results["eval 100k"] = None if quick else bench_eval_100k()
     results["targets"] = targets(results)
     return results
 
@@ -312,6 +330,7 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
     """Issue 16's targets (the first four), then the older ones; a ratio that was not measured
     is NaN and never met."""
     v, s, e = r["vector"], r["single"], r.get("eval", {})
+    big = r.get("eval 100k") or {}
     get = lambda n, k: v.get(str(n), {}).get(k)  # noqa: E731
     rows = [
         ("setpoint N=4096 vs steer N=4096",
@@ -328,6 +347,8 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
          _ratio(get(4096, "truck setpoint"), get(4096, "numpy setpoint")), 1.0),
         ("single gym.make vs CartPole gym.make",
          _ratio(s.get("truck gym.make"), s.get("cartpole gym.make")), 1.0),
+        # "well under 5 s": at most half of it, i.e. 5 s / wall >= 2.
+        ("100k-episode fuzzy eval vs 5 s", _ratio(5.0, big.get("seconds")), 2.0),
     ]  # fmt: skip
     return [
         {"target": name, "ratio": ratio, "needed": need, "met": bool(ratio >= need)}
@@ -389,6 +410,12 @@ def report(r: dict[str, Any]) -> str:
             f"  fused/per-step {_ratio(e['fused episodes/s'], e['vector episodes/s']):.1f}x; "
             f"same records: {'yes' if e['same records'] else 'NO'}",
         ]
+    big = r.get("eval 100k")
+    if big:
+        lines.append(
+            f"  evaluate(), {big['episodes']} random cases (suite, fused episodes, records,"
+            f" summary): {big['seconds']:.2f} s, success {big['success_rate']:.3f}"
+        )
     lines += ["", f"targets ({m['cpu']}, batch kernel {m.get('batch_kernel', '?')})"]
     for t in r["targets"]:
         mark = "ok  " if t["met"] else "MISS"
