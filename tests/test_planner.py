@@ -58,6 +58,31 @@ def test_a_plan_replays_bit_for_bit_through_the_env():
         assert lab.replay(env, (-40, 170, 20, 15), actions) == ("docked", len(actions))
 
 
+@pytest.mark.parametrize("mode", ["steer", "setpoint"])
+def test_fused_planner_episodes_equal_the_per_step_runners(mode):
+    # Whole episodes in Rust (the planner's follower acting on the running envs each step)
+    # against the vector and single-env runners calling predict: the same records and paths.
+    from truck_env.evaluation.policy import planner_policy
+    from truck_env.evaluation.runner import run_episodes
+
+    cases = make_suite("hard", episodes=24, seed=5).cases
+    got = {}
+    for backend in ("fused", "vector", "single"):
+        policy = planner_policy(mode)
+        got[backend] = run_episodes(policy, cases, backend=backend, record_paths=True)
+    (recs, paths) = got["fused"]
+    assert any(r["outcome"] != "docked" for r in recs) or len(recs) == 24
+    for other in ("vector", "single"):
+        assert got[other][0] == recs, other
+        for a, b in zip(got[other][1], paths, strict=True):
+            assert np.array_equal(a, b)
+    # auto picks the fused path for the planner now; the mode must be the planner's.
+    assert planner_policy(mode).rust is not None
+    other_mode = "setpoint" if mode == "steer" else "steer"
+    with pytest.raises(ValueError, match="plans in action_mode"):
+        planner_policy(mode).rust.run_episodes(TruckTrailerEnv().config, cases, other_mode)
+
+
 def test_the_planner_refuses_other_modes_and_bad_settings():
     with pytest.raises(ValueError, match="steer' and 'setpoint'"):
         PlannerPolicy("hitch")

@@ -261,6 +261,22 @@ class Planner:
         self, states: npt.NDArray[np.float64], max_steps: int | None = None
     ) -> list[tuple[npt.NDArray[np.float64], str, float, int]]: ...
     def act(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
+    def run_episodes(
+        self,
+        config: TaskConfig,
+        cases: npt.NDArray[np.float64],
+        action_mode: str,
+        flc_c_fll: str | None = None,
+        record_paths: bool = False,
+        parallel_threshold: int = 1024,
+        seeds: list[int] | None = None,
+    ) -> tuple[
+        npt.NDArray[np.uint8],
+        npt.NDArray[np.int64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        list[npt.NDArray[np.float64]] | None,
+    ]: ...
     def prove_infeasible(
         self,
         state: State,

@@ -173,6 +173,32 @@ class PlannerPolicy:
     def __call__(self, observation):
         return self.predict(observation)[0]
 
+    def run_episodes(
+        self,
+        config: _core.TaskConfig,
+        cases: np.ndarray,
+        action_mode: str,
+        flc_c_fll: str | None = None,
+        record_paths: bool = False,
+        seeds: Sequence[int] | None = None,
+    ):
+        """Whole episodes in Rust, as ``FLCTPolicy.run_episodes`` (the same tuple): every step
+        this planner acts on the running envs' observations exactly as ``predict`` does when
+        the per-step vector runner calls it, and the plans it follows carry over likewise."""
+        if action_mode != self.action_mode:
+            raise ValueError(
+                f"this planner plans in action_mode {self.action_mode!r}, not {action_mode!r}"
+            )
+        cases = np.ascontiguousarray(np.asarray(cases, dtype=np.float64).reshape(-1, 4))
+        return self._core.run_episodes(
+            config,
+            cases,
+            action_mode,
+            flc_c_fll,
+            record_paths,
+            seeds=None if seeds is None else [int(s) for s in seeds],
+        )
+
     def plan(self, state, max_steps: int | None = None):
         """A plan from the exact start ``(x, y, alpha, beta)`` (degrees):
         ``(actions, outcome, value, rollouts)``."""

@@ -18,9 +18,10 @@ Policies (``resolve_policies``):
   ``safe_load`` (``--safe-load``) it is read by ``safe_model.load_safe`` instead, weights
   only, nothing unpickled: the path for untrusted models.
 
-The fuzzy three (``fuzzy``, ``fuzzy-tuned``, ``flc-t``) carry their controller as
-``Policy.rust``, so the runner runs their whole episodes in Rust
-(``FLCTPolicy.run_episodes``); the others act from Python each step.
+The fuzzy three (``fuzzy``, ``fuzzy-tuned``, ``flc-t``) and the planner carry their controller
+as ``Policy.rust``, so the runner runs their whole episodes in Rust
+(``FLCTPolicy.run_episodes``, ``PlannerPolicy.run_episodes``); the others act from Python each
+step.
 """
 
 from __future__ import annotations
@@ -106,7 +107,7 @@ def planner_policy(mode: str = "steer", task: dict[str, Any] | None = None) -> P
         "budget": t.get("budget", 20000),
     }
     name = "planner" if mode == "steer" else f"planner-{mode}"
-    return Policy(name, mode, p, "planner", source)
+    return Policy(name, mode, p, "planner", source, rust=p)
 
 
 def sb3_policy(model: Any, mode: str, name: str, source: dict | None = None) -> Policy:

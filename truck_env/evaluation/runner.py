@@ -310,7 +310,8 @@ def _run_single(policy, cases, kw, record_paths, bar, seeds):
             o, _, term, trunc, info = envs[i].step(acts[j])
             obs[i] = o
             px, py = pos[i][-1]
-            length[i] += math.hypot(info["x"] - px, info["y"] - py)
+            # np.hypot (libm), as the vector and fused runners: the same path lengths, bit for bit
+            length[i] += float(np.hypot(info["x"] - px, info["y"] - py))
             pos[i].append((info["x"], info["y"]))
             if term or trunc:
                 final = (info["x"], info["y"], info["alpha"], info["beta"])

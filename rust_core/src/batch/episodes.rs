@@ -95,6 +95,72 @@ pub fn run_episodes_seeded<P>(
 where
     P: Fn(&[f32; OBS_DIM]) -> f64 + Sync,
 {
+    let mut act_tuner = Tuner::default();
+    let threads = rayon::current_num_threads() > 1;
+    let act_block = |obs: &[f32], live: &[bool], actions: &mut [f64]| -> Result<()> {
+        let m = actions.len();
+        let act = |(a, (o, l)): (&mut [f64], (&[f32], &[bool]))| {
+            for ((a, o), &l) in a.iter_mut().zip(o.chunks_exact(OBS_DIM)).zip(l) {
+                *a = if l {
+                    policy(&[o[0], o[1], o[2], o[3]])
+                } else {
+                    0.0
+                };
+            }
+        };
+        if m >= parallel_threshold && m >= 2 * ACT_CHUNK && threads {
+            // Threaded or serial as the tuner finds faster (the batch's step has its own).
+            let (par, probe) = act_tuner.choose();
+            let t0 = probe.then(std::time::Instant::now);
+            if par {
+                actions
+                    .par_chunks_mut(ACT_CHUNK)
+                    .zip(
+                        obs.par_chunks(OBS_DIM * ACT_CHUNK)
+                            .zip(live.par_chunks(ACT_CHUNK)),
+                    )
+                    .for_each(act);
+            } else {
+                act((actions, (obs, live)));
+            }
+            let ns = t0.map_or(0, |t| t.elapsed().as_nanos() as u64);
+            act_tuner.record(par, probe, ns);
+        } else {
+            act((actions, (obs, live)));
+        }
+        Ok(())
+    };
+    run_episodes_with(
+        cfg,
+        mode,
+        tracker,
+        act_block,
+        cases_deg,
+        seeds,
+        record_paths,
+        parallel_threshold,
+    )
+}
+
+/// The loop of [`run_episodes_seeded`] with a block policy: each step, `act(obs, live,
+/// actions)` gets the observations of the batch's `m` slots (`m * OBS_DIM` values), which of
+/// them still run, and writes the `m` actions (an ended slot's action is ignored; give 0, as
+/// the per-step runner does). For stateful policies that act on the running envs together
+/// (the planner's follower); an error it returns ends the run.
+#[allow(clippy::too_many_arguments)]
+pub fn run_episodes_with<A>(
+    cfg: TaskConfig,
+    mode: ActionMode,
+    tracker: Option<Arc<dyn SetpointTracker>>,
+    mut act: A,
+    cases_deg: &[f64],
+    seeds: Option<&[u64]>,
+    record_paths: bool,
+    parallel_threshold: usize,
+) -> Result<Vec<EpisodeRecord>>
+where
+    A: FnMut(&[f32], &[bool], &mut [f64]) -> Result<()>,
+{
     if cases_deg.len() % 4 != 0 {
         return Err(Error::InvalidParam {
             field: "cases",
@@ -134,41 +200,10 @@ where
     };
     let mut records: Vec<Option<EpisodeRecord>> = vec![None; n];
     let mut n_live = n;
-    let mut act_tuner = Tuner::default();
 
     while n_live > 0 {
         let m = batch.len();
-        let act = |(a, (o, l)): (&mut [f64], (&[f32], &[bool]))| {
-            for ((a, o), &l) in a.iter_mut().zip(o.chunks_exact(OBS_DIM)).zip(l) {
-                *a = if l {
-                    policy(&[o[0], o[1], o[2], o[3]])
-                } else {
-                    0.0
-                };
-            }
-        };
-        let threads = rayon::current_num_threads() > 1;
-        if m >= parallel_threshold && m >= 2 * ACT_CHUNK && threads {
-            // Threaded or serial as the tuner finds faster (the batch's step has its own).
-            let (par, probe) = act_tuner.choose();
-            let t0 = probe.then(std::time::Instant::now);
-            if par {
-                actions[..m]
-                    .par_chunks_mut(ACT_CHUNK)
-                    .zip(
-                        obs[..OBS_DIM * m]
-                            .par_chunks(OBS_DIM * ACT_CHUNK)
-                            .zip(live[..m].par_chunks(ACT_CHUNK)),
-                    )
-                    .for_each(act);
-            } else {
-                act((&mut actions[..m], (&obs[..OBS_DIM * m], &live[..m])));
-            }
-            let ns = t0.map_or(0, |t| t.elapsed().as_nanos() as u64);
-            act_tuner.record(par, probe, ns);
-        } else {
-            act((&mut actions[..m], (&obs[..OBS_DIM * m], &live[..m])));
-        }
+        act(&obs[..OBS_DIM * m], &live[..m], &mut actions[..m])?;
         batch.step(
             &actions[..m],
             Outputs {

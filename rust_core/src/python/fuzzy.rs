@@ -5,7 +5,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArray
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use pyo3::types::{PyList, PyTuple};
+use pyo3::types::PyTuple;
 
 use super::config::PyTaskConfig;
 use super::convert::{not_contiguous, to_py};
@@ -304,31 +304,6 @@ impl PyFuzzyPolicy {
                 )
             })
             .map_err(to_py)?;
-        let n = recs.len();
-        let codes: Vec<u8> = recs.iter().map(|r| r.outcome as u8).collect();
-        let steps: Vec<i64> = recs.iter().map(|r| r.steps as i64).collect();
-        let length: Vec<f64> = recs.iter().map(|r| r.path_length).collect();
-        let fin: Vec<f64> = recs.iter().flat_map(|r| r.final_deg).collect();
-        let fin = PyArray1::from_vec(py, fin).reshape([n, 4])?;
-        let paths = if record_paths {
-            let list = PyList::empty(py);
-            for r in &recs {
-                let flat: Vec<f64> = r.path.iter().flat_map(|&(x, y)| [x, y]).collect();
-                list.append(PyArray1::from_vec(py, flat).reshape([r.path.len(), 2])?)?;
-            }
-            list.into_any()
-        } else {
-            py.None().into_bound(py)
-        };
-        PyTuple::new(
-            py,
-            [
-                PyArray1::from_vec(py, codes).into_any(),
-                PyArray1::from_vec(py, steps).into_any(),
-                fin.into_any(),
-                PyArray1::from_vec(py, length).into_any(),
-                paths,
-            ],
-        )
+        super::records::records_tuple(py, &recs, record_paths)
     }
 }

@@ -3,10 +3,12 @@
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 use rayon::prelude::*;
 
 use super::config::PyTaskConfig;
-use super::convert::{py_shape, to_py};
+use super::convert::{not_contiguous, py_shape, to_py};
+use crate::batch::{run_episodes_with, PARALLEL_THRESHOLD};
 use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::State;
 use crate::fuzzy::Engine;
@@ -212,6 +214,73 @@ impl PyPlanner {
         let out = py.detach(|| f.act(&states));
         let out: Vec<f32> = out.into_iter().map(|v| v as f32).collect();
         PyArray1::from_vec(py, out).reshape([n, 1])
+    }
+
+    /// Whole episodes in Rust, one from every case (`cases`, (n, 4), degrees) of an env under
+    /// `config` in `action_mode` (inner FLC_C from `flc_c_fll`, as `Batch`), this planner
+    /// acting on the running envs each step exactly as `act` does when the per-step vector
+    /// runner calls it (the plans it follows carry over, as between `act` calls). Returns
+    /// `FuzzyPolicy.run_episodes`'s tuple; `seeds` as there.
+    #[pyo3(signature = (
+        config, cases, action_mode, flc_c_fll = None, record_paths = false,
+        parallel_threshold = PARALLEL_THRESHOLD, seeds = None
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn run_episodes<'py>(
+        &mut self,
+        py: Python<'py>,
+        config: &PyTaskConfig,
+        cases: PyReadonlyArray2<'py, f64>,
+        action_mode: &str,
+        flc_c_fll: Option<&str>,
+        record_paths: bool,
+        parallel_threshold: usize,
+        seeds: Option<Vec<u64>>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let mode = ActionMode::from_name(action_mode).map_err(to_py)?;
+        if cases.shape()[1] != 4 {
+            return Err(PyValueError::new_err(format!(
+                "cases must have shape (n, 4), got {}",
+                py_shape(cases.shape())
+            )));
+        }
+        let flat = cases.as_slice().map_err(|_| not_contiguous("cases"))?;
+        let tracker = tracker_for(mode, flc_c_fll).map_err(to_py)?;
+        let f = &mut self.follower;
+        let cfg = config.cfg;
+        let recs = py
+            .detach(|| {
+                let mut states = Vec::new();
+                let mut rows = Vec::new();
+                let act = |obs: &[f32], live: &[bool], actions: &mut [f64]| {
+                    states.clear();
+                    rows.clear();
+                    for (k, (o, &l)) in obs.chunks_exact(OBS_DIM).zip(live).enumerate() {
+                        actions[k] = 0.0;
+                        if l {
+                            states.push(f.state_of(&[o[0], o[1], o[2], o[3]]));
+                            rows.push(k);
+                        }
+                    }
+                    // As `act` hands them to Python: float32 (exact: multiples of 1/16384).
+                    for (&k, a) in rows.iter().zip(f.act(&states)) {
+                        actions[k] = a as f32 as f64;
+                    }
+                    Ok(())
+                };
+                run_episodes_with(
+                    cfg,
+                    mode,
+                    tracker,
+                    act,
+                    flat,
+                    seeds.as_deref(),
+                    record_paths,
+                    parallel_threshold,
+                )
+            })
+            .map_err(to_py)?;
+        super::records::records_tuple(py, &recs, record_paths)
     }
 
     /// A proof (`crate::infeasible`) that no action sequence of the planner's mode docks from

@@ -1,14 +1,15 @@
 //! `episode_records`: the evaluation runner's per-episode record dicts, built here in one
 //! call instead of one Python function call per episode (a 100k-case evaluation spent most of
-//! a second there).
+//! a second there); `records_tuple`: the fused runs' arrays.
 
-use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyTuple};
 
 use super::convert::not_contiguous;
+use crate::batch::EpisodeRecord;
 use crate::task::Outcome;
 
 /// The records of `n` episodes (`truck_env.evaluation.runner`'s format, keys in its order):
@@ -95,4 +96,40 @@ pub fn episode_records<'py>(
         out.append(d)?;
     }
     Ok(out)
+}
+
+/// The fused runs' return value, `(outcomes (n,) uint8, steps (n,) int64, final (n, 4)
+/// float64, path_length (n,) float64, paths)`: `paths` a list of `(steps + 1, 2)` arrays with
+/// `record_paths`, else None.
+pub(super) fn records_tuple<'py>(
+    py: Python<'py>,
+    recs: &[EpisodeRecord],
+    record_paths: bool,
+) -> PyResult<Bound<'py, PyTuple>> {
+    let n = recs.len();
+    let codes: Vec<u8> = recs.iter().map(|r| r.outcome as u8).collect();
+    let steps: Vec<i64> = recs.iter().map(|r| r.steps as i64).collect();
+    let length: Vec<f64> = recs.iter().map(|r| r.path_length).collect();
+    let fin: Vec<f64> = recs.iter().flat_map(|r| r.final_deg).collect();
+    let fin = PyArray1::from_vec(py, fin).reshape([n, 4])?;
+    let paths = if record_paths {
+        let list = PyList::empty(py);
+        for r in recs {
+            let flat: Vec<f64> = r.path.iter().flat_map(|&(x, y)| [x, y]).collect();
+            list.append(PyArray1::from_vec(py, flat).reshape([r.path.len(), 2])?)?;
+        }
+        list.into_any()
+    } else {
+        py.None().into_bound(py)
+    };
+    PyTuple::new(
+        py,
+        [
+            PyArray1::from_vec(py, codes).into_any(),
+            PyArray1::from_vec(py, steps).into_any(),
+            fin.into_any(),
+            PyArray1::from_vec(py, length).into_any(),
+            paths,
+        ],
+    )
 }
