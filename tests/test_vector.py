@@ -12,6 +12,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import truck_env  # noqa: F401  (registers the env)
 from truck_env import ENV_ID, _core
+from truck_env.config import OUTCOMES
 from truck_env.env import TruckTrailerEnv
 from truck_env.vector import TruckTrailerVectorEnv, core_seed, core_seeds
 
@@ -357,3 +358,63 @@ def test_same_step_final_infos_are_fresh_and_none_elsewhere():
         for c, r in zip(copies, rows, strict=True):
             assert c.tobytes() == r.tobytes()
         assert x_copy.tobytes() == x.tobytes()
+
+
+@pytest.mark.parametrize("autoreset", MODES)
+def test_step_infos_are_fresh_and_kept_references_do_not_change(autoreset):
+    """Every array a step returns (its infos' included) is a new object that later steps leave
+    alone; the outcome names where episodes ended agree with the flags and is_success."""
+    n = 300
+    env = TruckTrailerVectorEnv(n, autoreset_mode=autoreset, max_episode_steps=7)
+    env.reset(seed=5)
+    rng = np.random.default_rng(2)
+    kept, ends, seen = [], 0, set()
+    for _ in range(40):
+        out = env.step(random_actions(rng, n))
+        _, _, term, trunc, info = out
+        done = term | trunc
+        ends += int(done.sum())
+        same = autoreset == AutoresetMode.SAME_STEP
+        names = info["final_info"]["outcome"] if same and done.any() else None
+        if not same:
+            names = info["outcome"]
+            assert names.dtype == object and names.shape == (n,) and names.flags.writeable
+            assert all(names[i] == "running" for i in np.flatnonzero(~done))
+        elif names is not None:
+            assert all(names[i] is None for i in np.flatnonzero(~done))
+            assert list(info["outcome"]) == ["running"] * n  # already the new episodes
+        if done.any():
+            ok = info["is_success"] if autoreset == AutoresetMode.NEXT_STEP else None
+            ok = info["final_info"]["is_success"] if ok is None else ok
+            assert np.array_equal(ok, np.array([x == "docked" for x in names]))
+            for i in np.flatnonzero(done):
+                assert names[i] in OUTCOMES and names[i] != "running"
+                assert (names[i] == "truncated") == (trunc[i] and not term[i])
+                seen.add(names[i])
+        else:
+            assert "is_success" not in info and "final_info" not in info
+        kept.append((out, pickle.dumps(out)))
+    assert ends > n and "truncated" in seen and len(seen) >= 2
+    for out, blob in kept:
+        assert_same(out, pickle.loads(blob))
+    ids = [id(o[4]["outcome"]) for o, _ in kept]
+    if autoreset == AutoresetMode.NEXT_STEP:
+        assert len(set(ids)) == len(ids)
+
+
+def test_batch_outcome_infos():
+    b = TruckTrailerVectorEnv(1)._c.batch
+    codes = np.array([0, 1, 2, 3, 4, 5, 0, 1], dtype=np.uint8)
+    names, ok, ended = b.outcome_infos(codes)
+    assert names.dtype == object and names.tolist() == [OUTCOMES[c] for c in codes]
+    assert ok.tolist() == (codes == 1).tolist() and ended.tolist() == (codes != 0).tolist()
+    names, ok, ended = b.outcome_infos(codes, ended_only=True)
+    assert names.tolist() == [None if c == 0 else OUTCOMES[c] for c in codes]
+    names, ok, ended = b.outcome_infos(np.zeros(3, np.uint8))
+    assert names.tolist() == ["running"] * 3 and ok is None and ended is None
+    names, ok, ended = b.outcome_infos(np.zeros(0, np.uint8))
+    assert names.shape == (0,) and ok is None
+    with pytest.raises(ValueError, match="unknown outcome code 6"):
+        b.outcome_infos(np.array([0, 6], np.uint8))
+    with pytest.raises(TypeError):
+        b.outcome_infos(np.zeros(3, np.int64))

@@ -37,7 +37,6 @@ from truck_env.config import (
 
 __all__ = ["Core", "TruckTrailerVectorEnv", "core_seed", "core_seeds"]
 
-_OUTCOME_OBJ = np.array(OUTCOMES, dtype=object)
 DOCKED = OUTCOMES.index("docked")
 
 
@@ -212,13 +211,13 @@ class Core:
             tol_x=self.config.tol_x,
         )
 
-    def outcome_names(self, codes: np.ndarray, n_done: int) -> np.ndarray:
-        """The outcome names of a NEXT_STEP step as a fresh object array."""
-        out = self.running.copy()
-        if n_done:
-            idx = np.flatnonzero(codes)
-            out[idx] = _OUTCOME_OBJ[codes[idx]]
-        return out
+    def outcome_infos(self, codes: np.ndarray, ended_only: bool = False):
+        """``(names, is_success, ended)`` of a step's outcome codes, made in Rust in one pass:
+        the names as a fresh object array (``OUTCOMES[code]`` per sub-env; with
+        ``ended_only``, ``None`` where no episode ended), then fresh bool arrays of the
+        sub-envs that docked and of those whose episode ended in this step, both ``None``
+        when none did."""
+        return self.batch.outcome_infos(codes, ended_only)
 
 
 class _Paths:
@@ -491,38 +490,34 @@ class TruckTrailerVectorEnv(VectorEnv):
         if c.same_step:
             infos = self._infos(state, steps, c.running)
             if n_done:
-                infos.update(self._final(terminated | truncated, codes, fo, fs, fsn, before))
+                infos.update(self._final(codes, fo, fs, fsn, before))
         else:
-            infos = self._infos(state, steps, c.outcome_names(codes, n_done))
-            if n_done:
-                infos["is_success"] = codes == DOCKED
-                infos["_is_success"] = terminated | truncated
+            names, success, ended = c.outcome_infos(codes)
+            infos = self._infos(state, steps, names)
+            if success is not None:
+                infos["is_success"] = success
+                infos["_is_success"] = ended
         return obs, rewards, terminated, truncated, infos
 
-    def _final(
-        self, done, codes, final_obs_rows, final_state_rows, final_steps_rows, params=None
-    ) -> dict:
-        n = self._c.n
+    def _final(self, codes, final_obs_rows, final_state_rows, final_steps_rows, params=None):
+        """SAME_STEP's ``final_obs``/``final_info`` of the sub-envs that ``codes`` says ended.
+        The core's ``final_*`` arrays are zero except in their rows, so they are used as they
+        are (``final_info``'s arrays are views of them)."""
+        names, success, done = self._c.outcome_infos(codes, ended_only=True)
         idx = np.flatnonzero(done)
-        final_obs = np.empty(n, dtype=object)  # all None (numpy fills object arrays so)
+        final_obs = np.empty(self._c.n, dtype=object)  # all None (numpy fills object arrays so)
         # One fresh (4,) row per ended sub-env, made in C (no Python loop over them).
         final_obs[idx] = np.fromiter(final_obs_rows[idx], dtype=object, count=len(idx))
-        fs = np.zeros((4, n), dtype=np.float64)
-        fs[:, idx] = final_state_rows[idx].T
-        steps = np.zeros(n, dtype=np.int64)
-        steps[idx] = final_steps_rows[idx]
-        outcome = np.empty(n, dtype=object)  # all None
-        outcome[idx] = _OUTCOME_OBJ[codes[idx]]
+        fs = final_state_rows.T
         mask = done
         final_info = {
             "x": fs[0], "_x": mask, "y": fs[1], "_y": mask,
             "alpha": fs[2], "_alpha": mask, "beta": fs[3], "_beta": mask,
-            "steps": steps, "_steps": mask, "outcome": outcome, "_outcome": mask,
-            "is_success": codes == DOCKED, "_is_success": mask,
+            "steps": final_steps_rows, "_steps": mask, "outcome": names, "_outcome": mask,
+            "is_success": success, "_is_success": mask,
         }  # fmt: skip
-        final_info["is_success"] &= done
         if params is not None:
-            p = np.zeros((3, n), dtype=np.float64)
+            p = np.zeros((3, self._c.n), dtype=np.float64)
             p[:, idx] = params[idx].T
             final_info.update({
                 "v": p[0], "_v": mask, "cab_length": p[1], "_cab_length": mask,

@@ -9,7 +9,7 @@ use numpy::{
 };
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyTuple};
+use pyo3::types::{PyBytes, PyString, PyTuple};
 
 use super::config::PyTaskConfig;
 use super::convert::{not_contiguous, py_shape, rw1, rw2, to_py};
@@ -20,12 +20,22 @@ use crate::dynamics::State;
 use crate::error::Error;
 use crate::task::{Outcome, OBS_DIM};
 
+/// How many distinct (equal) string objects of each outcome name an `outcome_infos` array
+/// cycles through. Slot i holds copy `i % NAME_COPIES`, so the reference count updates of
+/// building and freeing the array are spread over several objects instead of one chain of
+/// dependent updates to a single count (at 4096 envs, a fifth to a half less time than one
+/// object per name, numpy's freeing of the array included, in timings on the 2-core Xeon).
+const NAME_COPIES: usize = 4;
+
 /// N episodes stepped in one call, with autoreset.
 #[pyclass(module = "truck_env._core", name = "Batch")]
 pub struct PyBatch {
     batch: Batch,
     /// Reused to widen float32 actions without allocating per step.
     scratch: Vec<f64>,
+    /// The outcome names (`OUTCOMES`) as Python strings made once: `NAME_COPIES` equal but
+    /// distinct string objects per outcome code (code `c`'s at `c * NAME_COPIES..`).
+    names: Vec<Py<PyAny>>,
 }
 
 /// Actions as numpy holds them: float64 is stepped in place, float32 widened first.
@@ -65,6 +75,7 @@ impl PyBatch {
         config, num_envs, action_mode = "steer", autoreset_mode = "next_step", flc_c_fll = None
     ))]
     fn new(
+        py: Python<'_>,
         config: &PyTaskConfig,
         num_envs: usize,
         action_mode: &str,
@@ -81,9 +92,16 @@ impl PyBatch {
             tracker_for(mode, flc_c_fll).map_err(to_py)?,
         )
         .map_err(to_py)?;
+        let names = Outcome::ALL
+            .iter()
+            .flat_map(|o| {
+                (0..NAME_COPIES).map(move |_| PyString::new(py, o.name()).into_any().unbind())
+            })
+            .collect();
         Ok(PyBatch {
             batch,
             scratch: Vec::new(),
+            names,
         })
     }
 
@@ -383,6 +401,72 @@ impl PyBatch {
                 fsn,
             ],
         )
+    }
+
+    /// The outcome infos of a step's `codes` (outcome codes, as `step` writes them):
+    /// `(names, is_success, ended)`. `names` is a fresh object array of the same length,
+    /// `OUTCOMES[code]` for each env, or, with `ended_only`, `None` where the code is 0
+    /// (running); `is_success` (code 1, docked) and `ended` (code not 0) are fresh bool arrays,
+    /// both `None` when no code is nonzero. All made in one pass.
+    #[pyo3(signature = (codes, ended_only = false))]
+    #[allow(clippy::type_complexity)]
+    fn outcome_infos<'py>(
+        &self,
+        py: Python<'py>,
+        codes: PyReadonlyArray1<'py, u8>,
+        ended_only: bool,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<Py<PyAny>>>,
+        Option<Bound<'py, PyArray1<bool>>>,
+        Option<Bound<'py, PyArray1<bool>>>,
+    )> {
+        let codes = codes.as_slice().map_err(|_| not_contiguous("codes"))?;
+        let max = codes.iter().copied().max().unwrap_or(0);
+        if max as usize >= Outcome::ALL.len() {
+            return Err(PyValueError::new_err(format!("unknown outcome code {max}")));
+        }
+        let n = codes.len();
+        let none = py.None();
+        let mut table = [none.as_ptr(); Outcome::ALL.len() * NAME_COPIES];
+        for (k, name) in self.names.iter().enumerate() {
+            if !(ended_only && k < NAME_COPIES) {
+                table[k] = name.as_ptr();
+            }
+        }
+        // SAFETY: a new C-contiguous array of `n` object slots, which no other code sees yet;
+        // each slot is written once, over the null pointer numpy initialised it with (an
+        // object dtype needs init, so `PyArray_NewFromDescr` zeroes it and does not fill in
+        // `None`; rust-numpy's `PyArray::from_slice` writes over it alike), with a pointer to
+        // an object that `self` or `none` keeps alive and whose count is raised for the new
+        // reference, so nothing is leaked or freed twice.
+        let names = unsafe {
+            let array = PyArray1::<Py<PyAny>>::new(py, n, false);
+            let data = array.data().cast::<*mut pyo3::ffi::PyObject>();
+            for (i, &c) in codes.iter().enumerate() {
+                let obj = table[c as usize * NAME_COPIES + i % NAME_COPIES];
+                pyo3::ffi::Py_INCREF(obj);
+                data.add(i).write(obj);
+            }
+            array
+        };
+        if max == 0 {
+            return Ok((names, None, None));
+        }
+        // SAFETY (uninitialised arrays): every element is written below.
+        let (success, ended) = unsafe {
+            let success = PyArray1::<bool>::new(py, n, false);
+            let ended = PyArray1::<bool>::new(py, n, false);
+            let (s, e) = (
+                success.as_slice_mut().expect("contiguous"),
+                ended.as_slice_mut().expect("contiguous"),
+            );
+            for ((s, e), &c) in s.iter_mut().zip(e.iter_mut()).zip(codes) {
+                *s = c == Outcome::Docked as u8;
+                *e = c != Outcome::Running as u8;
+            }
+            (success, ended)
+        };
+        Ok((names, Some(success), Some(ended)))
     }
 
     /// The states, shape (N, 4): `(x, y, alpha_deg, beta_deg)`.
