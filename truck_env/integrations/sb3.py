@@ -209,11 +209,13 @@ class TruckTrailerVecEnv(VecEnv):
                 )
             start = boxes[0]
         obs, state, steps = c.reset(states, start)
+        # Columns to lists, then one dict per sub-env: no list per sub-env (4096 small lists
+        # per step also set off the cyclic GC often; this is 3 to 4 times faster).
+        x, y, alpha, beta = state.T.tolist()
         self.reset_infos = [
-            {"x": r[0], "y": r[1], "alpha": r[2], "beta": r[3], "steps": s,
-             "outcome": "running"}
-            for r, s in zip(state.tolist(), steps.tolist(), strict=True)
-        ]  # fmt: skip
+            {"x": x_, "y": y_, "alpha": a_, "beta": b_, "steps": s, "outcome": "running"}
+            for x_, y_, a_, b_, s in zip(x, y, alpha, beta, steps.tolist(), strict=True)
+        ]
         if c.randomized:
             for info, p in zip(self.reset_infos, c.params().tolist(), strict=True):
                 info.update(info_params(p))
@@ -234,10 +236,11 @@ class TruckTrailerVecEnv(VecEnv):
             actions
         )
         dones = terminated | truncated
+        x, y, alpha, beta = state.T.tolist()  # as in reset
         infos = [
-            {"x": r[0], "y": r[1], "alpha": r[2], "beta": r[3], "steps": s,
+            {"x": x_, "y": y_, "alpha": a_, "beta": b_, "steps": s,
              "outcome": "running", "TimeLimit.truncated": False}
-            for r, s in zip(state.tolist(), steps.tolist(), strict=True)
+            for x_, y_, a_, b_, s in zip(x, y, alpha, beta, steps.tolist(), strict=True)
         ]  # fmt: skip
         if before is not None:
             for info, p in zip(infos, c.params().tolist(), strict=True):
