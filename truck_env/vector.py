@@ -329,7 +329,10 @@ class TruckTrailerVectorEnv(VectorEnv):
     ``trailer_length`` (float64, each sub-env's rig in its current episode; in ``final_info``
     the ended episode's); ``is_success`` (bool) only for sub-envs whose
     episode ended in this step (the key is absent when none did). Masks that are all true are
-    shared read-only arrays.
+    shared read-only arrays; every other array is new in each step (a reference kept from one
+    step is not changed by later ones), except SAME_STEP's ``outcome``, a shared read-only
+    array of ``"running"``. The names equal ``truck_env.config.OUTCOMES``' strings (compare
+    them with ``==``: they need not be the same objects).
 
     ## Rendering
 
