@@ -95,6 +95,70 @@ pub fn run_episodes_seeded<P>(
 where
     P: Fn(&[f32; OBS_DIM]) -> f64 + Sync,
 {
+    // Many cases on several threads: independent batches of consecutive cases, one serial
+    // run each, side by side. An env's arithmetic does not depend on its batch (the SIMD
+    // lanes are independent, `Batch::retain` changes no running env), and each case keeps its
+    // own seed, so the records are those of one batch, bit for bit; there is no fork-join per
+    // step (which on 2 cores gained a fifth where this gains about half).
+    let workers = rayon::current_num_threads();
+    let n = cases_deg.len() / 4;
+    if workers > 1 && cases_deg.len() % 4 == 0 && n >= 2 * parallel_threshold.max(1) {
+        if let Some(s) = seeds {
+            super::check_len("seeds", s.len(), n)?;
+        }
+        let chunks = (4 * workers).min(n / parallel_threshold.max(1)).max(2);
+        let per = n.div_ceil(chunks);
+        let parts: Vec<Result<Vec<EpisodeRecord>>> = cases_deg
+            .par_chunks(4 * per)
+            .enumerate()
+            .map(|(c, part)| {
+                let part_seeds = seeds.map(|s| &s[c * per..c * per + part.len() / 4]);
+                run_one_batch(
+                    cfg,
+                    mode,
+                    tracker.clone(),
+                    &policy,
+                    part,
+                    part_seeds,
+                    record_paths,
+                    usize::MAX,
+                )
+            })
+            .collect();
+        let mut records = Vec::with_capacity(n);
+        for part in parts {
+            records.extend(part?);
+        }
+        return Ok(records);
+    }
+    run_one_batch(
+        cfg,
+        mode,
+        tracker,
+        &policy,
+        cases_deg,
+        seeds,
+        record_paths,
+        parallel_threshold,
+    )
+}
+
+/// [`run_episodes_seeded`] over one batch (its step and the policy's actions on threads
+/// above `parallel_threshold`).
+#[allow(clippy::too_many_arguments)]
+fn run_one_batch<P>(
+    cfg: TaskConfig,
+    mode: ActionMode,
+    tracker: Option<Arc<dyn SetpointTracker>>,
+    policy: &P,
+    cases_deg: &[f64],
+    seeds: Option<&[u64]>,
+    record_paths: bool,
+    parallel_threshold: usize,
+) -> Result<Vec<EpisodeRecord>>
+where
+    P: Fn(&[f32; OBS_DIM]) -> f64 + Sync,
+{
     let mut act_tuner = Tuner::default();
     let threads = rayon::current_num_threads() > 1;
     let act_block = |obs: &[f32], live: &[bool], actions: &mut [f64]| -> Result<()> {
@@ -440,6 +504,56 @@ mod tests {
         let cfg = TaskConfig::default();
         let s = cfg.initial_state(cs[0], cs[1], cs[2], cs[3]).unwrap();
         assert_eq!(observe(&cfg, &s).len(), 4);
+    }
+
+    #[test]
+    fn split_batches_equal_one_batch() {
+        // Above 2 x the threshold on several threads, the cases run as independent batches
+        // side by side: the same records as one serial batch, options and seeds included.
+        let p = FuzzyObsPolicy {
+            flc_t: FlcT::default(),
+            flc_c: Default::default(),
+            x_limit: 100.0,
+            jackknife: 90.0,
+        };
+        let cs = cases(1001);
+        let seeds: Vec<u64> = (0..1001).map(|i| 5 + 3 * i).collect();
+        let cfg = TaskConfig {
+            max_steps: 300,
+            obs_noise: [1.0, 1.0, 2.0, 2.0],
+            ..TaskConfig::default()
+        };
+        let mode = ActionMode::Setpoint;
+        let run = |cases: &[f64], seeds: &[u64], threshold| {
+            run_episodes_seeded(
+                cfg,
+                mode,
+                tracker_for(mode, None).unwrap(),
+                |o: &[f32; 4]| p.act(o, PolicyOutput::Beta) as f64,
+                cases,
+                Some(seeds),
+                true,
+                threshold,
+            )
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let one = run(&cs, &seeds, usize::MAX).unwrap();
+            for threshold in [100, 333, 500] {
+                assert_eq!(run(&cs, &seeds, threshold).unwrap(), one, "{threshold}");
+            }
+            // Errors: a bad case in a later part, seeds of another length.
+            let mut bad = cs.clone();
+            bad[4 * 900 + 1] = -5.0;
+            assert!(matches!(
+                run(&bad, &seeds, 100),
+                Err(Error::InvalidParam { .. })
+            ));
+            assert!(run(&cs, &seeds[..1000], 100).is_err());
+        });
     }
 
     #[test]
