@@ -41,6 +41,10 @@ pub struct EpisodeRecord {
 /// Envs per rayon task when the policy's actions are computed on threads.
 const ACT_CHUNK: usize = 512;
 
+/// The fewest cases per independent batch when [`run_episodes_seeded`] splits its cases
+/// across threads.
+const SPLIT_MIN: usize = 256;
+
 /// Runs one episode from every case (`cases_deg` row-major `(n, 4)`, `(x, y, alpha_deg,
 /// beta_deg)`, each validated as `Batch::reset_to` does) under `cfg`, action mode `mode`
 /// and its inner loop `tracker`, `policy` mapping an observation to a normalised action.
@@ -102,11 +106,14 @@ where
     // step (which on 2 cores gained a fifth where this gains about half).
     let workers = rayon::current_num_threads();
     let n = cases_deg.len() / 4;
-    if workers > 1 && cases_deg.len() % 4 == 0 && n >= 2 * parallel_threshold.max(1) {
+    // Only when the cases are at least the threshold (`usize::MAX`: never), in parts of at
+    // least SPLIT_MIN cases (or the threshold, if lower), which keep the SIMD kernel busy.
+    let part_min = parallel_threshold.clamp(1, SPLIT_MIN);
+    if workers > 1 && cases_deg.len() % 4 == 0 && n >= parallel_threshold && n >= 2 * part_min {
         if let Some(s) = seeds {
             super::check_len("seeds", s.len(), n)?;
         }
-        let chunks = (4 * workers).min(n / parallel_threshold.max(1)).max(2);
+        let chunks = (4 * workers).min(n / part_min).max(2);
         let per = n.div_ceil(chunks);
         let parts: Vec<Result<Vec<EpisodeRecord>>> = cases_deg
             .par_chunks(4 * per)
