@@ -120,5 +120,37 @@ fn batched(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench, batched);
+/// The same calls on inputs near the dock (|x| <= 10, |alpha| <= 20, |gamma| <= 5), where
+/// an episode spends most of its steps and where several terms fire together (the wide
+/// inputs above mostly hit one saturated term): what a step of a fused evaluation pays.
+fn near_dock(c: &mut Criterion) {
+    let flc_t = FlcT::default();
+    let flc_c = FlcC::default();
+    let xs = inputs(1024, -10.0, 10.0, 4);
+    let alphas = inputs(1024, -20.0, 20.0, 5);
+    let gammas = inputs(1024, -5.0, 5.0, 6);
+    let mut g = c.benchmark_group("near_dock_1024");
+    g.throughput(Throughput::Elements(1024));
+    g.bench_function("flc_c theta_deg", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for &x in &gammas {
+                acc += flc_c.theta_deg(black_box(x));
+            }
+            black_box(acc)
+        })
+    });
+    g.bench_function("flc_t beta_ref_deg", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for (&x, &a) in xs.iter().zip(&alphas) {
+                acc += flc_t.beta_ref_deg(black_box(x), black_box(a));
+            }
+            black_box(acc)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, batched, near_dock);
 criterion_main!(benches);

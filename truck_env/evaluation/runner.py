@@ -139,7 +139,9 @@ def _records(cases, codes, steps, final, path_length) -> list[dict[str, Any]]:
     """The episode records, built in Rust (``_core.episode_records``): the start's straight
     distance comes from ``math.hypot`` here, as the records always had it."""
     cases = np.ascontiguousarray(cases, dtype=np.float64)
-    straight = np.array([math.hypot(x, y) for x, y in cases[:, :2].tolist()], dtype=np.float64)
+    straight = np.fromiter(
+        map(math.hypot, cases[:, 0].tolist(), cases[:, 1].tolist()), np.float64, len(cases)
+    )
     # The records hold no reference cycles: the cyclic collector, which would otherwise run
     # over every new dict many times, is paused while they are made (half the time).
     paused = gc.isenabled()
@@ -223,7 +225,9 @@ def run_episodes(
     for name, value in (("noise_seed", noise_seed), ("case_offset", case_offset)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
             raise ValueError(f"invalid {name} = {value!r}: allowed an integer >= 0")
-    seeds = [int(noise_seed) + int(case_offset) + i for i in range(len(cases))]
+    seeds = list(
+        range(int(noise_seed) + int(case_offset), int(noise_seed) + int(case_offset) + len(cases))
+    )
     bar = _progress(len(cases), f"{policy.name} ({dynamics})", progress)
     try:
         if fused:
