@@ -436,6 +436,16 @@ mod tests {
         recs.into_iter().flatten().collect()
     }
 
+    /// The paper's cascade on observations (default FLC_T and FLC_C).
+    fn cascade() -> FuzzyObsPolicy {
+        FuzzyObsPolicy {
+            flc_t: FlcT::default(),
+            flc_c: Default::default(),
+            x_limit: 100.0,
+            jackknife: 90.0,
+        }
+    }
+
     fn cases(n: usize) -> Vec<f64> {
         let mut s = 0x9e37_79b9_7f4a_7c15u64;
         let mut u = |lo: f64, hi: f64| {
@@ -458,12 +468,7 @@ mod tests {
 
     #[test]
     fn fused_equals_per_step_in_every_mode() {
-        let p = FuzzyObsPolicy {
-            flc_t: FlcT::default(),
-            flc_c: Default::default(),
-            x_limit: 100.0,
-            jackknife: 90.0,
-        };
+        let p = cascade();
         // More than 2 x ACT_CHUNK envs, so that threshold 1 computes actions on threads.
         let cs = cases(1200);
         for model in [
@@ -517,12 +522,7 @@ mod tests {
     fn split_batches_equal_one_batch() {
         // Above 2 x the threshold on several threads, the cases run as independent batches
         // side by side: the same records as one serial batch, options and seeds included.
-        let p = FuzzyObsPolicy {
-            flc_t: FlcT::default(),
-            flc_c: Default::default(),
-            x_limit: 100.0,
-            jackknife: 90.0,
-        };
+        let p = cascade();
         let cs = cases(1001);
         let seeds: Vec<u64> = (0..1001).map(|i| 5 + 3 * i).collect();
         let cfg = TaskConfig {
@@ -602,12 +602,7 @@ mod tests {
 
     #[test]
     fn fused_with_options_is_per_case_deterministic() {
-        let p = FuzzyObsPolicy {
-            flc_t: FlcT::default(),
-            flc_c: Default::default(),
-            x_limit: 100.0,
-            jackknife: 90.0,
-        };
+        let p = cascade();
         let cs = cases(40);
         let seeds: Vec<u64> = (0..40).map(|i| 77 + i).collect();
         let cfg = TaskConfig {

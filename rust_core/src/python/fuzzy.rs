@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
 use super::config::PyTaskConfig;
-use super::convert::{not_contiguous, to_py};
+use super::convert::to_py;
 use crate::batch::{run_episodes_seeded, PARALLEL_THRESHOLD};
 use crate::control::{
     default_flc_c, default_flc_t, tracker_for, ActionMode, FlcC, FlcT, FuzzyObsPolicy, PolicyOutput,
@@ -280,13 +280,7 @@ impl PyFuzzyPolicy {
     ) -> PyResult<Bound<'py, PyTuple>> {
         let output = output_of(output)?;
         let mode = ActionMode::from_name(action_mode).map_err(to_py)?;
-        if cases.shape()[1] != 4 {
-            return Err(PyValueError::new_err(format!(
-                "cases must have shape (n, 4), got {}",
-                super::convert::py_shape(cases.shape())
-            )));
-        }
-        let flat = cases.as_slice().map_err(|_| not_contiguous("cases"))?;
+        let flat = super::records::case_rows(&cases)?;
         let tracker = tracker_for(mode, flc_c_fll).map_err(to_py)?;
         let policy = &self.policy;
         let cfg = config.cfg;

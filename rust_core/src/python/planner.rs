@@ -7,7 +7,7 @@ use pyo3::types::PyTuple;
 use rayon::prelude::*;
 
 use super::config::PyTaskConfig;
-use super::convert::{not_contiguous, py_shape, to_py};
+use super::convert::{py_shape, to_py};
 use crate::batch::{run_episodes_with, PARALLEL_THRESHOLD};
 use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::State;
@@ -238,13 +238,7 @@ impl PyPlanner {
         seeds: Option<Vec<u64>>,
     ) -> PyResult<Bound<'py, PyTuple>> {
         let mode = ActionMode::from_name(action_mode).map_err(to_py)?;
-        if cases.shape()[1] != 4 {
-            return Err(PyValueError::new_err(format!(
-                "cases must have shape (n, 4), got {}",
-                py_shape(cases.shape())
-            )));
-        }
-        let flat = cases.as_slice().map_err(|_| not_contiguous("cases"))?;
+        let flat = super::records::case_rows(&cases)?;
         let tracker = tracker_for(mode, flc_c_fll).map_err(to_py)?;
         let f = &mut self.follower;
         let cfg = config.cfg;

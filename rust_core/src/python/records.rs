@@ -133,3 +133,14 @@ pub(super) fn records_tuple<'py>(
         ],
     )
 }
+
+/// The fused runs' `cases` argument: `(n, 4)` rows of degrees, C-contiguous, as one slice.
+pub(super) fn case_rows<'a>(cases: &'a PyReadonlyArray2<'_, f64>) -> PyResult<&'a [f64]> {
+    if cases.shape()[1] != 4 {
+        return Err(PyValueError::new_err(format!(
+            "cases must have shape (n, 4), got {}",
+            super::convert::py_shape(cases.shape())
+        )));
+    }
+    cases.as_slice().map_err(|_| not_contiguous("cases"))
+}
