@@ -446,6 +446,27 @@ mod tests {
         }
     }
 
+    /// The cascade's FLC_T as the setpoint policy, seeded per case, with paths.
+    fn setpoint_run(
+        cfg: TaskConfig,
+        p: &FuzzyObsPolicy,
+        cases: &[f64],
+        seeds: &[u64],
+        threshold: usize,
+    ) -> Result<Vec<EpisodeRecord>> {
+        let mode = ActionMode::Setpoint;
+        run_episodes_seeded(
+            cfg,
+            mode,
+            tracker_for(mode, None).unwrap(),
+            |o: &[f32; 4]| p.act(o, PolicyOutput::Beta) as f64,
+            cases,
+            Some(seeds),
+            true,
+            threshold,
+        )
+    }
+
     fn cases(n: usize) -> Vec<f64> {
         let mut s = 0x9e37_79b9_7f4a_7c15u64;
         let mut u = |lo: f64, hi: f64| {
@@ -530,18 +551,8 @@ mod tests {
             obs_noise: [1.0, 1.0, 2.0, 2.0],
             ..TaskConfig::default()
         };
-        let mode = ActionMode::Setpoint;
         let run = |cases: &[f64], seeds: &[u64], threshold| {
-            run_episodes_seeded(
-                cfg,
-                mode,
-                tracker_for(mode, None).unwrap(),
-                |o: &[f32; 4]| p.act(o, PolicyOutput::Beta) as f64,
-                cases,
-                Some(seeds),
-                true,
-                threshold,
-            )
+            setpoint_run(cfg, &p, cases, seeds, threshold)
         };
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(3)
@@ -617,17 +628,7 @@ mod tests {
         };
         let mode = ActionMode::Setpoint;
         let run = |cases: &[f64], seeds: &[u64], threshold| {
-            run_episodes_seeded(
-                cfg,
-                mode,
-                tracker_for(mode, None).unwrap(),
-                |o: &[f32; 4]| p.act(o, PolicyOutput::Beta) as f64,
-                cases,
-                Some(seeds),
-                true,
-                threshold,
-            )
-            .unwrap()
+            setpoint_run(cfg, &p, cases, seeds, threshold).unwrap()
         };
         let all = run(&cs, &seeds, usize::MAX);
         assert_eq!(all, run(&cs, &seeds, 1));
