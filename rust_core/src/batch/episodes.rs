@@ -48,10 +48,11 @@ const SPLIT_MIN: usize = 256;
 /// Runs one episode from every case (`cases_deg` row-major `(n, 4)`, `(x, y, alpha_deg,
 /// beta_deg)`, each validated as `Batch::reset_to` does) under `cfg`, action mode `mode`
 /// and its inner loop `tracker`, `policy` mapping an observation to a normalised action.
-/// Returns the records in case order. Batches of at least `parallel_threshold` envs may be
-/// stepped, and their actions computed, on rayon's threads (each auto-tuned against serial
-/// work, as `Batch` does: on a busy 2-core machine threads often lose); the results do not
-/// depend on it.
+/// Returns the records in case order. With several rayon threads and at least
+/// `parallel_threshold` cases (and 512), the cases run as independent serial batches side by
+/// side on the threads; otherwise one batch, whose step and actions may run on the threads
+/// above `parallel_threshold` envs (each auto-tuned against serial work, as `Batch` does: on
+/// a busy 2-core machine threads often lose). The results do not depend on any of it.
 ///
 /// Errors (typed, nothing run): no cases, a length that is not a multiple of 4, a case
 /// outside the workspace, a mode without its inner loop, a non-finite action from `policy`.
