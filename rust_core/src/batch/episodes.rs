@@ -48,9 +48,9 @@ const SPLIT_MIN: usize = 256;
 /// Runs one episode from every case (`cases_deg` row-major `(n, 4)`, `(x, y, alpha_deg,
 /// beta_deg)`, each validated as `Batch::reset_to` does) under `cfg`, action mode `mode`
 /// and its inner loop `tracker`, `policy` mapping an observation to a normalised action.
-/// Returns the records in case order. With several rayon threads and at least
-/// `parallel_threshold` cases (and 512), the cases run as independent serial batches side by
-/// side on the threads; otherwise one batch, whose step and actions may run on the threads
+/// Returns the records in case order. With several rayon threads, at least
+/// `parallel_threshold` cases and at least twice `min(parallel_threshold, 256)` (so from 1024
+/// cases by default), the cases run as independent serial batches side by side on the threads; otherwise one batch, whose step and actions may run on the threads
 /// above `parallel_threshold` envs (each auto-tuned against serial work, as `Batch` does: on
 /// a busy 2-core machine threads often lose). The results do not depend on any of it.
 ///
