@@ -44,6 +44,61 @@ impl<'a> Lanes<'a> {
         self.x.len()
     }
 
+    /// Starts env `j`'s next episode from `cfg`'s reset box: its step count, outcome and
+    /// cached potential; returns the start.
+    #[inline]
+    fn restart(&mut self, j: usize, cfg: &TaskConfig) -> State {
+        let s = sample_state(&mut self.rng[j], &cfg.reset);
+        self.steps[j] = 0;
+        self.outcome[j] = Outcome::Running;
+        self.phi[j] = potential(&s);
+        s
+    }
+
+    /// Env `j`'s episode after a step that did not reset it: its step count, outcome and
+    /// cached potential.
+    #[inline]
+    fn keep(&mut self, j: usize, steps: u32, outcome: Outcome, phi: f64) {
+        self.steps[j] = steps;
+        self.outcome[j] = outcome;
+        self.phi[j] = phi;
+    }
+
+    /// SAME_STEP, env `j`'s episode ended in this step: its last observation (`obs`, called
+    /// only if it is asked for), state and length into the `final_*` outputs asked for.
+    #[inline]
+    fn write_final(
+        &mut self,
+        j: usize,
+        obs: impl FnOnce() -> [f32; OBS_DIM],
+        last: &State,
+        steps: u32,
+    ) {
+        if let Some(fo) = self.out.final_obs.as_deref_mut() {
+            fo[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&obs());
+        }
+        if let Some(fs) = self.out.final_state_deg.as_deref_mut() {
+            fs[j * 4..j * 4 + 4].copy_from_slice(&last.to_degrees());
+        }
+        if let Some(fsn) = self.out.final_steps.as_deref_mut() {
+            fsn[j] = steps as i64;
+        }
+    }
+
+    /// Env `j`'s state after the step and the step's outputs.
+    #[inline]
+    fn store(&mut self, j: usize, s: &State, obs: &[f32; OBS_DIM], reward: f64, code: Outcome) {
+        self.x[j] = s.x;
+        self.y[j] = s.y;
+        self.alpha[j] = s.alpha;
+        self.beta[j] = s.beta;
+        self.out.obs[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(obs);
+        self.out.rewards[j] = reward;
+        self.out.terminated[j] = code.is_terminal();
+        self.out.truncated[j] = code == Outcome::Truncated;
+        self.out.outcomes[j] = code as u8;
+    }
+
     fn split_at(self, at: usize) -> (Lanes<'a>, Lanes<'a>) {
         let (x0, x1) = self.x.split_at_mut(at);
         let (y0, y1) = self.y.split_at_mut(at);
@@ -361,16 +416,13 @@ impl Shared<'_> {
                 alpha: l.alpha[j],
                 beta: l.beta[j],
             };
-            let ex = &mut l.extras[j];
             let (state, reward, code) = if next_step && l.outcome[j].is_done() {
-                let s = sample_state(&mut l.rng[j], &cfg.reset);
-                ex.begin(cfg, &s);
-                l.steps[j] = 0;
-                l.outcome[j] = Outcome::Running;
-                l.phi[j] = potential(&s);
+                let s = l.restart(j, cfg);
+                l.extras[j].begin(cfg, &s);
                 (s, 0.0, Outcome::Running)
             } else {
                 let action_deg = l.actions[j].clamp(-1.0, 1.0) * MAX_ANGLE_DEG;
+                let ex = &mut l.extras[j];
                 let (next, mut outcome, _) =
                     ex.advance(cfg, self.mode, self.tracker, &before, action_deg);
                 let steps = l.steps[j] + 1;
@@ -381,37 +433,17 @@ impl Shared<'_> {
                 let reward = phi - l.phi[j] + terminal_bonus(outcome);
                 let obs = ex.observe_store(cfg, &next);
                 if !next_step && outcome.is_done() {
-                    if let Some(fo) = l.out.final_obs.as_deref_mut() {
-                        fo[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&obs);
-                    }
-                    if let Some(fs) = l.out.final_state_deg.as_deref_mut() {
-                        fs[j * 4..j * 4 + 4].copy_from_slice(&next.to_degrees());
-                    }
-                    if let Some(fsn) = l.out.final_steps.as_deref_mut() {
-                        fsn[j] = steps as i64;
-                    }
-                    let s = sample_state(&mut l.rng[j], &cfg.reset);
-                    ex.begin(cfg, &s);
-                    l.steps[j] = 0;
-                    l.outcome[j] = Outcome::Running;
-                    l.phi[j] = potential(&s);
+                    l.write_final(j, || obs, &next, steps);
+                    let s = l.restart(j, cfg);
+                    l.extras[j].begin(cfg, &s);
                     (s, reward, outcome)
                 } else {
-                    l.steps[j] = steps;
-                    l.outcome[j] = outcome;
-                    l.phi[j] = phi;
+                    l.keep(j, steps, outcome, phi);
                     (next, reward, outcome)
                 }
             };
-            l.x[j] = state.x;
-            l.y[j] = state.y;
-            l.alpha[j] = state.alpha;
-            l.beta[j] = state.beta;
-            l.out.obs[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&l.extras[j].obs);
-            l.out.rewards[j] = reward;
-            l.out.terminated[j] = code.is_terminal();
-            l.out.truncated[j] = code == Outcome::Truncated;
-            l.out.outcomes[j] = code as u8;
+            let obs = l.extras[j].obs;
+            l.store(j, &state, &obs, reward, code);
             if let Some(sd) = l.out.state_deg.as_deref_mut() {
                 sd[j * 4..j * 4 + 4].copy_from_slice(&state.to_degrees());
             }
@@ -461,24 +493,14 @@ impl Shared<'_> {
             let j = start + k;
             let (state, reward, code, obs) = if sc.special[k] == 0 {
                 let code = Outcome::ALL[sc.code[k] as usize];
-                l.phi[j] = sc.phi1[k];
-                l.steps[j] = sc.steps_prev[k] + 1;
-                l.outcome[j] = code;
+                l.keep(j, sc.steps_prev[k] + 1, code, sc.phi1[k]);
                 let obs = std::array::from_fn(|d| sc.obs1[d][k]);
                 (sc.end(k), sc.reward[k], code, obs)
             } else {
                 let (state, reward, code) = self.redo(l, j, k, sc);
                 (state, reward, code, observe(self.cfg, &state))
             };
-            l.x[j] = state.x;
-            l.y[j] = state.y;
-            l.alpha[j] = state.alpha;
-            l.beta[j] = state.beta;
-            l.out.obs[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&obs);
-            l.out.rewards[j] = reward;
-            l.out.terminated[j] = code.is_terminal();
-            l.out.truncated[j] = code == Outcome::Truncated;
-            l.out.outcomes[j] = code as u8;
+            l.store(j, &state, &obs, reward, code);
         }
     }
 
@@ -488,11 +510,7 @@ impl Shared<'_> {
     fn redo(&self, l: &mut Lanes<'_>, j: usize, k: usize, sc: &Scratch) -> (State, f64, Outcome) {
         if sc.reset[k] != 0 {
             // Ended in the previous step: reset now, ignore the action.
-            let s = sample_state(&mut l.rng[j], &self.cfg.reset);
-            l.steps[j] = 0;
-            l.outcome[j] = Outcome::Running;
-            l.phi[j] = potential(&s);
-            return (s, 0.0, Outcome::Running);
+            return (l.restart(j, self.cfg), 0.0, Outcome::Running);
         }
         let ended = sc.end(k);
         let crossed = ended.y <= 0.0;
@@ -508,24 +526,10 @@ impl Shared<'_> {
         };
         let reward = phi_next - sc.phi_prev[k] + terminal_bonus(outcome);
         if self.autoreset == Autoreset::SameStep && outcome.is_done() {
-            if let Some(fo) = l.out.final_obs.as_deref_mut() {
-                fo[j * OBS_DIM..(j + 1) * OBS_DIM].copy_from_slice(&observe(self.cfg, &next));
-            }
-            if let Some(fs) = l.out.final_state_deg.as_deref_mut() {
-                fs[j * 4..j * 4 + 4].copy_from_slice(&next.to_degrees());
-            }
-            if let Some(fsn) = l.out.final_steps.as_deref_mut() {
-                fsn[j] = steps as i64;
-            }
-            let s = sample_state(&mut l.rng[j], &self.cfg.reset);
-            l.steps[j] = 0;
-            l.outcome[j] = Outcome::Running;
-            l.phi[j] = potential(&s);
-            (s, reward, outcome)
+            l.write_final(j, || observe(self.cfg, &next), &next, steps);
+            (l.restart(j, self.cfg), reward, outcome)
         } else {
-            l.steps[j] = steps;
-            l.outcome[j] = outcome;
-            l.phi[j] = phi_next;
+            l.keep(j, steps, outcome, phi_next);
             (next, reward, outcome)
         }
     }
