@@ -412,6 +412,17 @@ impl FastOutput {
 
     /// [`FastOutput::centroid`] for the terms `outs` with clip levels `h` (slot by slot) and
     /// the overlapping pairs `pairs` among them (slots and pair index).
+    /// The centroid `moment / area` within the output range; `None` when the area is too
+    /// small to trust or either sum is not finite.
+    #[inline(always)]
+    fn finish(&self, area: f64, moment: f64) -> Option<f64> {
+        if area >= TINY_AREA && area.is_finite() && moment.is_finite() {
+            Some((moment / area).clamp(self.lo, self.hi))
+        } else {
+            None
+        }
+    }
+
     #[inline(always)]
     fn centroid_sparse(&self, outs: &[u16], h: &[f64], pairs: &[(u8, u8, u16)]) -> Option<f64> {
         let (mut area, mut moment) = (0.0f64, 0.0f64);
@@ -428,11 +439,7 @@ impl FastOutput {
                 moment -= dm;
             }
         }
-        if area >= TINY_AREA && area.is_finite() && moment.is_finite() {
-            Some((moment / area).clamp(self.lo, self.hi))
-        } else {
-            None
-        }
+        self.finish(area, moment)
     }
 
     /// The centroid for the clip levels `heights` (one per term, `<= 1`, 0 for a term that
@@ -456,11 +463,7 @@ impl FastOutput {
                 moment -= dm;
             }
         }
-        if area >= TINY_AREA && area.is_finite() && moment.is_finite() {
-            Some((moment / area).clamp(self.lo, self.hi))
-        } else {
-            None
-        }
+        self.finish(area, moment)
     }
 }
 
