@@ -1,7 +1,8 @@
 //! Inference cost of the default controllers (targets: FLC_T < 1 us, FLC_C < 0.3 us per
 //! call; batched and amortised, issue 16: FLC_C <= 30 ns, FLC_T <= 100 ns).
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion, Throughput};
 use std::hint::black_box;
 use truck_core::control::{default_flc_c, default_flc_t, Cascade, FlcC, FlcT};
 use truck_core::dynamics::State;
@@ -54,6 +55,32 @@ fn bench(c: &mut Criterion) {
     });
 }
 
+/// `theta_deg` once per input, as the batch calls FLC_C.
+fn flc_c_calls(g: &mut BenchmarkGroup<'_, WallTime>, flc_c: &FlcC, gammas: &[f64]) {
+    g.bench_function("flc_c theta_deg", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for &x in gammas {
+                acc += flc_c.theta_deg(black_box(x));
+            }
+            black_box(acc)
+        })
+    });
+}
+
+/// `beta_ref_deg` once per input pair, as the fused runner calls FLC_T.
+fn flc_t_calls(g: &mut BenchmarkGroup<'_, WallTime>, flc_t: &FlcT, xs: &[f64], alphas: &[f64]) {
+    g.bench_function("flc_t beta_ref_deg", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for (&x, &a) in xs.iter().zip(alphas) {
+                acc += flc_t.beta_ref_deg(black_box(x), black_box(a));
+            }
+            black_box(acc)
+        })
+    });
+}
+
 /// Batched and amortised (the issue's targets: FLC_C <= 30 ns, FLC_T <= 100 ns per call): 1024
 /// calls per iteration through the controllers as the batch and the fused runner call them,
 /// through `Engine::infer_block` (the block API for the batch kernel), and the general
@@ -67,15 +94,7 @@ fn batched(c: &mut Criterion) {
     let gammas = inputs(1024, -40.0, 40.0, 3);
     let mut g = c.benchmark_group("batched_1024");
     g.throughput(Throughput::Elements(1024));
-    g.bench_function("flc_c theta_deg", |b| {
-        b.iter(|| {
-            let mut acc = 0.0;
-            for &x in &gammas {
-                acc += flc_c.theta_deg(black_box(x));
-            }
-            black_box(acc)
-        })
-    });
+    flc_c_calls(&mut g, &flc_c, &gammas);
     g.bench_function("flc_c general path", |b| {
         b.iter(|| {
             let mut acc = 0.0;
@@ -99,15 +118,7 @@ fn batched(c: &mut Criterion) {
             black_box(out.iter().sum::<f64>())
         })
     });
-    g.bench_function("flc_t beta_ref_deg", |b| {
-        b.iter(|| {
-            let mut acc = 0.0;
-            for (&x, &a) in xs.iter().zip(&alphas) {
-                acc += flc_t.beta_ref_deg(black_box(x), black_box(a));
-            }
-            black_box(acc)
-        })
-    });
+    flc_t_calls(&mut g, &flc_t, &xs, &alphas);
     g.bench_function("flc_t general path", |b| {
         b.iter(|| {
             let mut acc = 0.0;
@@ -131,24 +142,8 @@ fn near_dock(c: &mut Criterion) {
     let gammas = inputs(1024, -5.0, 5.0, 6);
     let mut g = c.benchmark_group("near_dock_1024");
     g.throughput(Throughput::Elements(1024));
-    g.bench_function("flc_c theta_deg", |b| {
-        b.iter(|| {
-            let mut acc = 0.0;
-            for &x in &gammas {
-                acc += flc_c.theta_deg(black_box(x));
-            }
-            black_box(acc)
-        })
-    });
-    g.bench_function("flc_t beta_ref_deg", |b| {
-        b.iter(|| {
-            let mut acc = 0.0;
-            for (&x, &a) in xs.iter().zip(&alphas) {
-                acc += flc_t.beta_ref_deg(black_box(x), black_box(a));
-            }
-            black_box(acc)
-        })
-    });
+    flc_c_calls(&mut g, &flc_c, &gammas);
+    flc_t_calls(&mut g, &flc_t, &xs, &alphas);
     g.finish();
 }
 
