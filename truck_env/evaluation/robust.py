@@ -138,16 +138,12 @@ def format_robustness(block: dict[str, Any], nominal: dict[str, Any]) -> str:
     perturbation's success rate and its change (``*``: significant, McNemar p < 0.05)."""
     names = [p["name"] for p in block["perturbations"]]
     head = ["policy", "dynamics", "nominal", *names]
+    by_key = {(x["policy"], x["dynamics"], x["perturbation"]): x for x in block["results"]}
     rows = []
     for r in nominal["policies"]:
-        key = (r["name"], r["dynamics"])
         row = [r["name"], r["dynamics"], f"{r['metrics']['success_rate']:.3f}"]
         for n in names:
-            (e,) = [
-                x
-                for x in block["results"]
-                if (x["policy"], x["dynamics"]) == key and x["perturbation"] == n
-            ]
+            e = by_key[(r["name"], r["dynamics"], n)]
             star = "*" if e["significant"] else ""
             row.append(f"{e['success_rate']:.3f} ({e['change']:+.3f}{star})")
         rows.append(row)
