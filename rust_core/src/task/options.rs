@@ -217,8 +217,8 @@ impl Extras {
     /// sigmas) scaled by `cfg.obs_noise` and added to the state in degrees before the
     /// normalisation and the clip; without, [`observe`](super::observe)'s, drawing nothing.
     pub fn observe(&mut self, cfg: &TaskConfig, s: &State) -> [f32; OBS_DIM] {
-        let mut d = s.to_degrees();
         if cfg.has_noise() {
+            let mut d = s.to_degrees();
             let (a, b) = normal_pair(&mut self.noise);
             let (c, e) = normal_pair(&mut self.noise);
             for (v, (z, sigma)) in d
