@@ -46,15 +46,7 @@ def _actions(t: int, n: int = 1) -> np.ndarray:
 def _single_run(env, seed, steps):
     """Observations, rewards, flags and infos of ``steps`` steps, reset whenever an episode
     ends (as a vector env's sub-env would be)."""
-    out = []
-    obs, info = env.reset(seed=seed)
-    out.append((obs, info))
-    for t in range(steps):
-        obs, r, term, trunc, info = env.step(_actions(t)[0])
-        out.append((obs, r, term, trunc, info))
-        if term or trunc:
-            out.append(env.reset())
-    return out
+    return [env.reset(seed=seed), *_single_run_continue(env, steps)]
 
 
 def _assert_same(a, b):
@@ -214,6 +206,7 @@ def test_pickle_and_deepcopy_keep_the_options_mid_episode(name):
 
 
 def _single_run_continue(env, steps):
+    """``_single_run`` from the env's current state, without a first reset."""
     out = []
     for t in range(steps):
         obs, r, term, trunc, info = env.step(_actions(t)[0])
