@@ -593,11 +593,27 @@ def test_paper_without_matplotlib_is_one_line_and_exit_2(tmp_path, monkeypatch, 
 
 
 def test_rust_records_equal_the_python_record_builder():
-    # ``_records`` (Rust) against ``_record`` (the single-env runner's Python builder) on
+    # ``_records`` (Rust) against ``_record`` (the Python builder the runners had) on
     # drawn values, a start on the dock (path_ratio None) and every outcome code.
     from truck_env import _core
     from truck_env.config import OUTCOMES
-    from truck_env.evaluation.runner import _record, _records
+    from truck_env.evaluation.runner import _records
+
+    def _record(i, start, outcome, steps, final, path_length):
+        # The record format, as the runners' Python builder made it before the Rust one.
+        x0, y0 = start[0], start[1]
+        straight = math.hypot(x0, y0)
+        xf, yf, af = final[0], final[1], final[2]
+        return {
+            "case": int(i),
+            "start": [float(v) for v in start],
+            "outcome": str(outcome),
+            "steps": int(steps),
+            "final": [float(v) for v in final],
+            "path_length": float(path_length),
+            "path_ratio": float(path_length / straight) if straight > 0 else None,
+            "docking_error": float(math.sqrt(xf * xf + yf * yf + af * af)),
+        }
 
     rng = np.random.default_rng(5)
     n = 500

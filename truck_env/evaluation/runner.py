@@ -136,8 +136,8 @@ def _progress(total: int, desc: str, show: bool | None):
 
 
 def _records(cases, codes, steps, final, path_length) -> list[dict[str, Any]]:
-    """The episode records, built in Rust (``_core.episode_records``): the start's straight
-    distance comes from ``math.hypot`` here, as the records always had it."""
+    """The episode records of every runner, built in Rust (``_core.episode_records``): the
+    start's straight distance comes from ``math.hypot`` here, as the records always had it."""
     cases = np.ascontiguousarray(cases, dtype=np.float64)
     straight = np.fromiter(
         map(math.hypot, cases[:, 0].tolist(), cases[:, 1].tolist()), np.float64, len(cases)
@@ -158,24 +158,6 @@ def _records(cases, codes, steps, final, path_length) -> list[dict[str, Any]]:
     finally:
         if paused:
             gc.enable()
-
-
-def _record(i, start, outcome, steps, final, path_length) -> dict[str, Any]:
-    """One record of the single-env runner (the batch runners build theirs with
-    ``_records``, which gives the same dict)."""
-    x0, y0 = start[0], start[1]
-    straight = math.hypot(x0, y0)
-    xf, yf, af = final[0], final[1], final[2]
-    return {
-        "case": int(i),
-        "start": [float(v) for v in start],
-        "outcome": str(outcome),
-        "steps": int(steps),
-        "final": [float(v) for v in final],
-        "path_length": float(path_length),
-        "path_ratio": float(path_length / straight) if straight > 0 else None,
-        "docking_error": float(math.sqrt(xf * xf + yf * yf + af * af)),
-    }
 
 
 def run_episodes(
@@ -299,7 +281,10 @@ def _run_fused(policy, cases, kw, record_paths, bar, seeds):
 
 def _run_single(policy, cases, kw, record_paths, bar, seeds):
     envs = [TruckTrailerEnv(**kw) for _ in cases]
-    obs_list, records, paths, pos, length = [], [None] * len(cases), [None] * len(cases), [], []
+    n = len(cases)
+    obs_list, paths, pos, length = [], [None] * n, [], []
+    codes, steps = np.zeros(n, dtype=np.uint8), np.zeros(n, dtype=np.int64)
+    final = np.zeros((n, 4), dtype=np.float64)
     for env, s, seed in zip(envs, cases, seeds, strict=True):
         o, info = env.reset(seed=seed, options={"state": tuple(float(v) for v in s)})
         obs_list.append(o)
@@ -318,8 +303,8 @@ def _run_single(policy, cases, kw, record_paths, bar, seeds):
             length[i] += float(np.hypot(info["x"] - px, info["y"] - py))
             pos[i].append((info["x"], info["y"]))
             if term or trunc:
-                final = (info["x"], info["y"], info["alpha"], info["beta"])
-                records[i] = _record(i, cases[i], info["outcome"], info["steps"], final, length[i])
+                codes[i], steps[i] = _CODE[info["outcome"]], info["steps"]
+                final[i] = (info["x"], info["y"], info["alpha"], info["beta"])
                 if record_paths:
                     paths[i] = np.array(pos[i], dtype=np.float64)
                 pos[i] = None
@@ -330,6 +315,7 @@ def _run_single(policy, cases, kw, record_paths, bar, seeds):
                     pos[i] = pos[i][-1:]
                 still.append(i)
         alive = still
+    records = _records(cases, codes, steps, final, np.array(length, dtype=np.float64))
     return records, (paths if record_paths else None)
 
 

@@ -18,7 +18,8 @@ use crate::task::Outcome;
 /// straight[i]`, `None` where `straight[i]` is not positive), `docking_error` (`sqrt(xf^2 +
 /// yf^2 + af^2)` of the final state). `straight` is the start's distance from the dock,
 /// computed by the caller (Python's `math.hypot`, whose rounding differs from libm's in a few
-/// cases in a thousand), so the records are the ones the Python builder made, bit for bit.
+/// cases in a thousand), so the records are the ones the former Python builder made, bit for
+/// bit (`tests/test_evaluate.py` keeps it as the reference).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 pub fn episode_records<'py>(
