@@ -1,8 +1,11 @@
 """Training: config checks and a smoke run that saves, reloads and acts the same."""
 
+import warnings
+
 import numpy as np
 import pytest
 
+from truck_env.evaluation.policy import load_sb3_model
 from truck_env.training.config import load_config
 from truck_env.training.sb3 import train
 
@@ -131,7 +134,7 @@ every = 400
 
 @pytest.mark.parametrize(
     ("algo", "extra"),
-    [("SAC", "use_sde = true"), ("TD3", 'noise_type = "normal"\nnoise_std = 0.2')],
+    [("SAC", "use_sde = true"), ("TD3", 'noise_type = "normal"\nnoise_std = 0.2\nn_steps = 16')],
 )
 def test_off_policy_smoke_loads_with_sb3_alone(tmp_path, algo, extra):
     import stable_baselines3 as sb3
@@ -151,6 +154,15 @@ def test_off_policy_smoke_loads_with_sb3_alone(tmp_path, algo, extra):
     obs = np.random.default_rng(0).uniform(-1, 1, (8, 4)).astype(np.float32)
     a, _ = model.predict(obs, deterministic=True)
     assert a.shape == (8, 1) and np.all(np.abs(a) <= 1)
+    if algo == "TD3":
+        # n-step returns are saved with the model; truck_env's loader does not pass on SB3's
+        # warning that they are ignored (they are not: the saved buffer kwargs hold them)
+        assert model.replay_buffer_kwargs["n_steps"] == 16
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            loaded, name = load_sb3_model(str(tmp_path / "run" / "model.zip"), "TD3")
+        assert name == "TD3" and loaded.replay_buffer_kwargs["n_steps"] == 16
+        assert not [w for w in caught if "n_steps" in str(w.message)]
 
 
 def test_env_table_passes_through_to_the_env(tmp_path, monkeypatch):

@@ -29,6 +29,7 @@ from __future__ import annotations
 import importlib
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -119,6 +120,9 @@ def sb3_policy(model: Any, mode: str, name: str, source: dict | None = None) -> 
     return Policy(name, mode, act, "sb3", dict(source or {}))
 
 
+_NSTEP_LOAD_WARNING = r"`n_steps=\d+` is ignored because a custom `replay_buffer_class`"
+
+
 def load_sb3_model(path: str, algo: str | None) -> tuple[Any, str]:
     """A saved SB3 model and its algorithm: ``algo`` or the first of PPO, SAC, TD3, A2C,
     DDPG that loads the file. SB3 unpickles the zip's ``data``: only for files you trust
@@ -137,7 +141,12 @@ def load_sb3_model(path: str, algo: str | None) -> tuple[Any, str]:
         if cls is None:
             raise ValueError(f"unknown algorithm {a!r}: allowed {', '.join(SB3_ALGOS)}")
         try:
-            model = cls.load(str(p), device="cpu")
+            with warnings.catch_warnings():
+                # SB3 2.9 warns on loading any model trained with n-step returns (the saved
+                # buffer class is NStepReplayBuffer, whose saved kwargs do hold n_steps): the
+                # returns are set up, so the warning would only mislead.
+                warnings.filterwarnings("ignore", message=_NSTEP_LOAD_WARNING, category=UserWarning)
+                model = cls.load(str(p), device="cpu")
         except Exception as e:  # noqa: BLE001 - SB3 raises many kinds when the class is wrong
             errors.append(f"{a}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")
             continue
