@@ -134,7 +134,8 @@ def load_sb3_model(path: str, algo: str | None) -> tuple[Any, str]:
         import stable_baselines3 as sb3
     except ImportError:
         raise ValueError("--model needs stable-baselines3: pip install 'truck-env[sb3]'") from None
-    names = (algo.upper(),) if algo else SB3_ALGOS
+    # DAgger (training.distill) fits a PPO MlpPolicy: its models load as PPO
+    names = (("PPO" if algo.upper() == "DAGGER" else algo.upper()),) if algo else SB3_ALGOS
     errors = []
     for a in names:
         cls = getattr(sb3, a, None)

@@ -12,7 +12,7 @@ from typing import Any
 
 from truck_env.evaluation.suites import SUITES, make_suite
 
-ALGOS = ("PPO", "SAC", "TD3")
+ALGOS = ("PPO", "SAC", "TD3", "DAgger")
 
 
 ENV_KEYS = {
@@ -128,6 +128,13 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
                 ", optionally followed by :standard or :strict"
             )
     cfg.setdefault("hyperparams", {})
+    if algo == "DAgger":
+        from truck_env.training.distill import dagger_hyperparams
+
+        if cfg["env"].get("action_mode", "setpoint") not in ("steer", "setpoint"):
+            raise ValueError(f"{p}: DAgger distils the planner: [env] action_mode 'steer' or "
+                             f"'setpoint', got {cfg['env']['action_mode']!r}")  # fmt: skip
+        dagger_hyperparams(cfg["hyperparams"], str(p))
     cfg["name"] = p.stem
     return cfg
 

@@ -244,7 +244,13 @@ def train(
     evaluate_every: int | None = None,
     verbose: int = 0,
 ) -> dict[str, Any]:
-    """Trains one configuration; returns the run summary written to ``train.json``."""
+    """Trains one configuration; returns the run summary written to ``train.json``.
+    ``algo = "DAgger"`` configs go to ``training.distill.train_dagger``."""
+    if config["algo"] == "DAgger":
+        from truck_env.training.distill import train_dagger
+
+        return train_dagger(config, seed=seed, total_timesteps=total_timesteps, out=out,
+                            verbose=verbose)  # fmt: skip
     import stable_baselines3 as sb3
     import torch
 

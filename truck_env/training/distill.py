@@ -1,0 +1,294 @@
+"""``algo = "DAgger"``: the reference planner distilled into an SB3 ``MlpPolicy`` by behaviour
+cloning, then DAgger (Ross, Gordon and Bagnell, 2011).
+
+Iteration 0 rolls the planner (``truck_env.policies.PlannerPolicy``) out on training starts and
+records its actions: behaviour cloning. Every later iteration rolls the current student out
+(its deterministic action) and, at each step, labels a random ``label_frac`` of the rows with
+a fresh planner search from the observed state (``reset()`` first, so the label is a function
+of the state alone: a plan rarely survives the student's deviation); the pairs join the data
+and the actor's mean is refitted (a warm start). Each iteration's student is evaluated on the
+config's ``[eval]`` suites (seed 12345, as every SB3 run is) and the best, by their mean, is
+``best_model.zip``.
+
+The budget: ``total_timesteps`` env steps in all, taken by ``num_envs`` envs (a
+``random_fraction`` of them from the default start box, the others from ``[env] start``): a
+``bc_share`` of it for behaviour cloning (the planner's steps are cheap), the rest split evenly
+over the DAgger iterations (each labelled step is a planner search). Env seeds are
+``1_000_000 + 100_000 * seed + 1_000 * iteration`` and up, far from every suite's seed.
+
+The model is a PPO ``MlpPolicy`` whose actor is fitted (its value net is not trained, and
+``log_std`` is set low): ``PPO.load(path)`` alone loads it and ``predict(obs,
+deterministic=True)`` acts on the plain env's observations. The loss is a squared error on the
+mean that does not punish overshoot past a saturated label (the env clips the action).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from truck_env.evaluation import machine
+
+#: DAgger's hyperparameters and their defaults.
+DEFAULTS: dict[str, Any] = {
+    "iterations": 4,  # behaviour cloning, then 3 DAgger iterations
+    "bc_share": 0.5,  # of total_timesteps, for behaviour cloning
+    "random_fraction": 0.25,  # of num_envs, from the default start box
+    "label_frac": 0.125,  # rows the planner labels per student step
+    "fit_steps": 3000,  # Adam steps per refit
+    "batch_size": 512,
+    "dagger_weight": 0.5,  # the share of each minibatch drawn from the DAgger pairs
+    "learning_rate": 1e-3,  # decays linearly to a tenth within each refit
+    "log_std": -3.0,
+    "planner_budget": 20000,  # the planner's CEM rollouts per search
+    "policy_kwargs": {"net_arch": [64, 64]},
+}
+SEED_BASE = 1_000_000
+
+
+def dagger_hyperparams(hp: dict[str, Any], where: str = "config") -> dict[str, Any]:
+    """``[hyperparams]`` of a DAgger config with the defaults filled in; unknown keys and bad
+    values are ``ValueError`` naming the key."""
+    unknown = set(hp) - set(DEFAULTS)
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown DAgger [hyperparams] {sorted(unknown)}: allowed {sorted(DEFAULTS)}"
+        )
+    out = copy.deepcopy(DEFAULTS)
+    out.update(copy.deepcopy(hp))
+    ints = ("iterations", "fit_steps", "batch_size", "planner_budget")
+    for k in ints:
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{where}: [hyperparams] {k} must be an integer >= 1, got {v!r}")
+    for k in ("bc_share", "random_fraction", "label_frac", "dagger_weight"):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= v <= 1.0:
+            raise ValueError(f"{where}: [hyperparams] {k} must be a number in [0, 1], got {v!r}")
+    for k in ("learning_rate", "log_std"):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            raise ValueError(f"{where}: [hyperparams] {k} must be a finite number, got {v!r}")
+    if out["learning_rate"] <= 0:
+        raise ValueError(f"{where}: [hyperparams] learning_rate must be > 0")
+    if not isinstance(out["policy_kwargs"], dict):
+        raise ValueError(f"{where}: [hyperparams] policy_kwargs must be a table")
+    return out
+
+
+def _mean(policy, obs):
+    """The Gaussian actor's mean (the deterministic action before clipping)."""
+    latent = policy.mlp_extractor.forward_actor(policy.extract_features(obs))
+    return policy.action_net(latent)
+
+
+def _student(model):
+    import torch
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            mean = _mean(model.policy, torch.as_tensor(obs, dtype=torch.float32))
+        return np.clip(mean.numpy(), -1.0, 1.0)
+
+    return act
+
+
+def _envs(env_cfg: dict[str, Any], hp: dict[str, Any]) -> list[tuple[dict[str, Any], int]]:
+    """(env kwargs, rows) of the two start boxes: ``[env] start`` and the default one."""
+    n = int(env_cfg.get("num_envs", 16))
+    n_random = int(round(n * hp["random_fraction"]))
+    base = {k: v for k, v in env_cfg.items() if k not in ("num_envs", "start")}
+    parts = [({**base, "start": env_cfg.get("start", "random")}, n - n_random)]
+    parts.append(({**base, "start": "random"}, n_random))
+    return [(kw, rows) for kw, rows in parts if rows > 0]
+
+
+def collect(env_cfg, hp, planner, student, steps: int, seed: int, iteration: int, rng):
+    """One iteration's pairs (observations, planner actions) from ``steps`` steps of every
+    row, and the acting policy's (docked, episodes). ``student=None``: the planner acts and
+    every observation is labelled (it follows its plans, so this is cheap); else the student
+    acts and a random ``label_frac`` of the rows is labelled each step by a fresh search."""
+    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+
+    obs_all, act_all = [], []
+    docked = episodes = 0
+    for k, (kw, n) in enumerate(_envs(env_cfg, hp)):
+        env = TruckTrailerVecEnv(num_envs=n, **kw)
+        env.seed(SEED_BASE + seed * 100_000 + iteration * 1_000 + k * 500)
+        obs = env.reset()
+        planner.reset()
+        for _ in range(steps):
+            if student is None:
+                action, _ = planner.predict(obs)
+                obs_all.append(obs.copy())
+                act_all.append(np.reshape(action, (n, -1)).copy())
+            else:
+                rows = np.flatnonzero(rng.random(n) < hp["label_frac"])
+                if len(rows):
+                    planner.reset()
+                    label, _ = planner.predict(obs[rows])
+                    obs_all.append(obs[rows].copy())
+                    act_all.append(np.reshape(label, (len(rows), -1)).copy())
+                action = student(obs)
+            obs, _, dones, infos = env.step(np.asarray(action, dtype=np.float32).reshape(n, 1))
+            for i in np.flatnonzero(dones):
+                episodes += 1
+                docked += bool(infos[i].get("is_success", False))
+        env.close()
+    if not obs_all:
+        return np.zeros((0, 4), np.float32), np.zeros((0, 1), np.float32), (docked, episodes)
+    return np.concatenate(obs_all), np.concatenate(act_all), (docked, episodes)
+
+
+def fit(model, data: list[tuple[np.ndarray, np.ndarray]], hp: dict[str, Any], rng) -> float:
+    """``fit_steps`` Adam steps on minibatches of the behaviour-cloning pairs (``data[0]``)
+    and, for a ``dagger_weight`` share of each minibatch, of the DAgger pairs (``data[1:]``:
+    few, but the states the student reaches). Returns the last 100 steps' mean loss."""
+    import torch
+
+    policy = model.policy
+    params = list(policy.mlp_extractor.policy_net.parameters())
+    params += list(policy.action_net.parameters())
+    opt = torch.optim.Adam(params, lr=hp["learning_rate"])
+    steps = hp["fit_steps"]
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 1.0 - 0.9 * s / steps)
+    parts = [data[0]]
+    dagger = [d for d in data[1:] if len(d[0])]
+    if dagger:
+        parts.append(tuple(np.concatenate(d) for d in zip(*dagger, strict=True)))
+    tensors = [tuple(torch.as_tensor(a, dtype=torch.float32) for a in p) for p in parts]
+    n_dagger = int(round(hp["batch_size"] * hp["dagger_weight"])) if dagger else 0
+    sizes = [hp["batch_size"] - n_dagger, n_dagger]
+    losses = []
+    for _ in range(steps):
+        xs, ys = [], []
+        for (x, y), size in zip(tensors, sizes, strict=False):
+            idx = torch.as_tensor(rng.integers(0, len(x), size))
+            xs.append(x[idx])
+            ys.append(y[idx])
+        x, y = torch.cat(xs), torch.cat(ys)
+        err = _mean(policy, x) - y
+        # Overshoot beyond a saturated label is free: the env clips the action.
+        err = torch.where(((y >= 1.0) & (err > 0)) | ((y <= -1.0) & (err < 0)), 0.0, err)
+        loss = (err**2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        losses.append(loss.item())
+    return float(np.mean(losses[-100:]))
+
+
+def train_dagger(
+    config: dict[str, Any],
+    *,
+    seed: int | None = None,
+    total_timesteps: int | None = None,
+    out: str | os.PathLike[str] | None = None,
+    evaluate_every: int | None = None,
+    verbose: int = 0,
+) -> dict[str, Any]:
+    """Trains one DAgger configuration; returns the run summary (the keys of
+    ``training.sb3.train``'s) written to ``train.json``. ``evaluate_every`` is accepted for
+    the CLI's sake: DAgger evaluates after every iteration."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+    from truck_env.policies import PlannerPolicy
+    from truck_env.training.sb3 import SuiteEval
+
+    del evaluate_every
+    seed = int(config["seed"] if seed is None else seed)
+    budget = int(config["total_timesteps"] if total_timesteps is None else total_timesteps)
+    run_dir = Path(out or f"runs/{config['name']}-s{seed}")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env_cfg = dict(config["env"])
+    env_cfg.setdefault("num_envs", 16)
+    mode = env_cfg.get("action_mode", "setpoint")
+    if mode not in ("steer", "setpoint"):
+        raise ValueError(
+            f"DAgger distils the planner: action_mode 'steer' or 'setpoint', not {mode!r}"
+        )
+    hp = dagger_hyperparams(config.get("hyperparams", {}), config.get("name", "config"))
+    torch.set_num_threads(1)
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    planner = PlannerPolicy(
+        mode,
+        dynamics=env_cfg.get("dynamics", "paper"),
+        tolerance=env_cfg.get("tolerance", "standard"),
+        tol_x=env_cfg.get("tol_x"),
+        tol_alpha=env_cfg.get("tol_alpha"),
+        max_episode_steps=env_cfg.get("max_episode_steps"),
+        budget=hp["planner_budget"],
+    )
+    probe = TruckTrailerVecEnv(num_envs=1, **{k: v for k, v in env_cfg.items() if k != "num_envs"})
+    model = PPO("MlpPolicy", probe, seed=seed, device="cpu", policy_kwargs=hp["policy_kwargs"])
+    probe.close()
+    with torch.no_grad():
+        model.policy.log_std.fill_(hp["log_std"])
+    ev = config.get("eval", {})
+    suite_eval = SuiteEval(env_cfg, ev) if ev else None
+    n_envs = env_cfg["num_envs"]
+    bc = budget if hp["iterations"] == 1 else budget * hp["bc_share"]
+    per_dagger = (budget - bc) / max(1, hp["iterations"] - 1)
+    rows: list[dict[str, Any]] = []
+    data: list[tuple[np.ndarray, np.ndarray]] = []
+    best, taken = -1.0, 0
+    t0 = time.perf_counter()
+    for it in range(hp["iterations"]):
+        student = None if it == 0 else _student(model)
+        steps = max(1, round((bc if it == 0 else per_dagger) / n_envs))
+        obs, act, (docked, episodes) = collect(env_cfg, hp, planner, student, steps, seed, it, rng)
+        taken += steps * n_envs
+        data.append((obs, act))
+        loss = fit(model, data, hp, rng)
+        row = {
+            "timesteps": taken,
+            "wall_s": round(time.perf_counter() - t0, 2),
+            "iteration": it,
+            "actor": "planner" if it == 0 else "student",
+            "rollout_success": docked / max(1, episodes),
+            "samples": int(sum(len(o) for o, _ in data)),
+            "loss": loss,
+        }
+        if suite_eval is not None:
+            per = suite_eval.all(model)
+            m = per[suite_eval.label]
+            row.update(success_rate=m["success_rate"], ci_low=m["success_ci95"][0],
+                       ci_high=m["success_ci95"][1],
+                       fuzzy_success_rate=suite_eval.fuzzy["success_rate"])  # fmt: skip
+            if len(per) > 1:
+                row.update({f"success {k}": v["success_rate"] for k, v in per.items()})
+            score = float(np.mean([v["success_rate"] for v in per.values()]))
+            if score > best:
+                best = score
+                model.save(run_dir / "best_model.zip")
+        rows.append(row)
+        if verbose:
+            print(json.dumps(row), flush=True)
+    wall = time.perf_counter() - t0
+    model.save(run_dir / "model.zip")
+    summary = {
+        "config": {k: v for k, v in config.items() if k != "name"},
+        "name": config["name"],
+        "seed": seed,
+        "total_timesteps": taken,
+        "wall_s": round(wall, 2),
+        "machine": machine(),
+        "evaluations": rows,
+        "fuzzy": None if suite_eval is None else suite_eval.fuzzy["success_rate"],
+        "fuzzy_all": None
+        if suite_eval is None
+        else {k: v["success_rate"] for k, v in suite_eval.fuzzy_all.items()},
+        "model": str(run_dir / "model.zip"),
+    }
+    (run_dir / "train.json").write_text(json.dumps(summary, indent=2, default=str))
+    return summary
