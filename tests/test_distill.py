@@ -14,14 +14,18 @@ pytest.importorskip("stable_baselines3")
 TINY = """
 algo = "DAgger"
 seed = 3
-total_timesteps = 1200
+total_timesteps = {total}
 [env]
 num_envs = 8
 action_mode = "{mode}"
 start = "hard"
 [hyperparams]
 iterations = 2
-bc_share = 0.5
+bc_timesteps = 600
+dagger_timesteps = 600
+finetune_timesteps = {ft}
+finetune_envs = 4
+finetune = {{ n_steps = 32, batch_size = 64, n_epochs = 2 }}
 random_fraction = 0.25
 label_frac = 0.05
 fit_steps = 60
@@ -32,12 +36,13 @@ policy_kwargs = {{ net_arch = [16, 16] }}
 suites = ["hard", "random:strict"]
 episodes = 6
 seed = 7
+every = 128
 """
 
 
-def _config(tmp_path, mode="steer", name="tiny"):
+def _config(tmp_path, mode="steer", name="tiny", ft=0):
     p = tmp_path / f"{name}.toml"
-    p.write_text(TINY.format(mode=mode))
+    p.write_text(TINY.format(mode=mode, ft=ft, total=1200 + ft))
     return load_config(p)
 
 
@@ -68,6 +73,32 @@ def test_tiny_dagger_run_loads_with_ppo_and_repeats(tmp_path):
     assert not np.array_equal(a, c)
 
 
+def test_finetune_follows_the_iterates_and_counts_its_steps(tmp_path):
+    from stable_baselines3 import PPO
+
+    cfg = _config(tmp_path, ft=256)
+    s = train(cfg, out=tmp_path / "ft")
+    ev = s["evaluations"]
+    # two iterates, then the fine-tune's evaluations every 128 steps, counted from the start
+    assert [e["iteration"] for e in ev] == [0, 1, "ppo", "ppo"]
+    assert [e["timesteps"] for e in ev] == [600, 1200, 1328, 1456] and s["total_timesteps"] == 1456
+    assert (tmp_path / "ft" / "evaluations.csv").read_text().count("\n") == 5
+    model = PPO.load(s["model"], device="cpu")
+    assert model.num_timesteps == 256
+    a, _ = model.predict(np.zeros((3, 4), np.float32), deterministic=True)
+    assert a.shape == (3, 1)
+
+
+def test_budget_is_checked_and_scaled(tmp_path):
+    p = tmp_path / "b.toml"
+    p.write_text(TINY.format(mode="steer", ft=0, total=1300))
+    with pytest.raises(ValueError, match="total_timesteps = 1300 but .* = 1200"):
+        load_config(p)
+    s = train(_config(tmp_path), total_timesteps=600, out=tmp_path / "half")
+    # 300 + 300 steps: 38 steps of the 8 envs each (300 / 8 rounded to even)
+    assert [e["timesteps"] for e in s["evaluations"]] == [304, 608]
+
+
 def test_dagger_loads_as_ppo_in_the_evaluator(tmp_path):
     from truck_env.evaluation import load_sb3
 
@@ -81,7 +112,9 @@ def test_dagger_loads_as_ppo_in_the_evaluator(tmp_path):
     ("hp", "match"),
     [
         ({"iterations": 0}, "iterations must be an integer >= 1"),
-        ({"bc_share": 1.5}, r"bc_share must be a number in \[0, 1\]"),
+        ({"random_fraction": 1.5}, r"random_fraction must be a number in \[0, 1\]"),
+        ({"dagger_timesteps": -1}, "dagger_timesteps must be an integer >= 0"),
+        ({"finetune": 3}, "finetune must be a table"),
         ({"learning_rate": 0}, "learning_rate must be > 0"),
         ({"log_std": float("nan")}, "log_std must be a finite number"),
         ({"gamma": 0.99}, r"unknown DAgger \[hyperparams\] \['gamma'\]"),
@@ -95,6 +128,6 @@ def test_bad_dagger_hyperparams_name_the_key(hp, match):
 
 def test_dagger_config_refuses_a_mode_without_a_planner(tmp_path):
     p = tmp_path / "bad.toml"
-    p.write_text(TINY.format(mode="residual"))
+    p.write_text(TINY.format(mode="residual", ft=0, total=1200))
     with pytest.raises(ValueError, match="DAgger distils the planner"):
         load_config(p)

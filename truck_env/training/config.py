@@ -129,12 +129,12 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
             )
     cfg.setdefault("hyperparams", {})
     if algo == "DAgger":
-        from truck_env.training.distill import dagger_hyperparams
+        from truck_env.training.distill import check_budget, dagger_hyperparams
 
         if cfg["env"].get("action_mode", "setpoint") not in ("steer", "setpoint"):
             raise ValueError(f"{p}: DAgger distils the planner: [env] action_mode 'steer' or "
                              f"'setpoint', got {cfg['env']['action_mode']!r}")  # fmt: skip
-        dagger_hyperparams(cfg["hyperparams"], str(p))
+        check_budget(cfg["total_timesteps"], dagger_hyperparams(cfg["hyperparams"], str(p)), str(p))
     cfg["name"] = p.stem
     return cfg
 

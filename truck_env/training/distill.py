@@ -10,11 +10,15 @@ and the actor's mean is refitted (a warm start). Each iteration's student is eva
 config's ``[eval]`` suites (seed 12345, as every SB3 run is) and the best, by their mean, is
 ``best_model.zip``.
 
-The budget: ``total_timesteps`` env steps in all, taken by ``num_envs`` envs (a
-``random_fraction`` of them from the default start box, the others from ``[env] start``): a
-``bc_share`` of it for behaviour cloning (the planner's steps are cheap), the rest split evenly
-over the DAgger iterations (each labelled step is a planner search). Env seeds are
-``1_000_000 + 100_000 * seed + 1_000 * iteration`` and up, far from every suite's seed.
+The budget, in env steps: ``bc_timesteps`` for behaviour cloning (the planner's steps are
+cheap), ``dagger_timesteps`` for each DAgger iteration (each labelled step is a planner
+search), taken by ``num_envs`` envs (a ``random_fraction`` of them from the default start box,
+the others from ``[env] start``), then ``finetune_timesteps`` of PPO from the best iterate
+(``finetune``: PPO's hyperparameters; the value net is first fitted to the student's returns,
+so the first updates do not start from a random critic; evaluated every ``[eval] every``
+steps, and a checkpoint is the run's agent only if it beats every iterate). ``total_timesteps``
+is their sum (checked). Env seeds are ``1_000_000 + 100_000 * seed + 1_000 * iteration`` and
+up, far from every suite's seed.
 
 The model is a PPO ``MlpPolicy`` whose actor is fitted (its value net is not trained, and
 ``log_std`` is set low): ``PPO.load(path)`` alone loads it and ``predict(obs,
@@ -25,6 +29,7 @@ mean that does not punish overshoot past a saturated label (the env clips the ac
 from __future__ import annotations
 
 import copy
+import csv
 import json
 import os
 import time
@@ -38,7 +43,8 @@ from truck_env.evaluation import machine
 #: DAgger's hyperparameters and their defaults.
 DEFAULTS: dict[str, Any] = {
     "iterations": 4,  # behaviour cloning, then 3 DAgger iterations
-    "bc_share": 0.5,  # of total_timesteps, for behaviour cloning
+    "bc_timesteps": 256_000,
+    "dagger_timesteps": 64_000,  # per DAgger iteration
     "random_fraction": 0.25,  # of num_envs, from the default start box
     "label_frac": 0.125,  # rows the planner labels per student step
     "fit_steps": 3000,  # Adam steps per refit
@@ -48,7 +54,21 @@ DEFAULTS: dict[str, Any] = {
     "log_std": -3.0,
     "planner_budget": 20000,  # the planner's CEM rollouts per search
     "policy_kwargs": {"net_arch": [64, 64]},
+    "finetune_timesteps": 0,  # PPO after DAgger (0: none)
+    "finetune_envs": 16,
+    "finetune_log_std": -2.5,
+    "finetune": {
+        "n_steps": 256,
+        "batch_size": 1024,
+        "n_epochs": 10,
+        "gamma": 0.995,
+        "gae_lambda": 0.95,
+        "clip_range": 0.1,
+        "learning_rate": "lin_1e-4",
+    },
 }
+#: The budget's parts, in env steps.
+BUDGET = ("bc_timesteps", "dagger_timesteps", "finetune_timesteps")
 SEED_BASE = 1_000_000
 
 
@@ -60,18 +80,27 @@ def dagger_hyperparams(hp: dict[str, Any], where: str = "config") -> dict[str, A
         raise ValueError(
             f"{where}: unknown DAgger [hyperparams] {sorted(unknown)}: allowed {sorted(DEFAULTS)}"
         )
+    if not isinstance(hp.get("finetune", {}), dict):
+        raise ValueError(f"{where}: [hyperparams] finetune must be a table of PPO arguments")
     out = copy.deepcopy(DEFAULTS)
+    ft = {**out["finetune"], **copy.deepcopy(hp.get("finetune", {}))}
     out.update(copy.deepcopy(hp))
-    ints = ("iterations", "fit_steps", "batch_size", "planner_budget")
+    out["finetune"] = ft
+    ints = ("iterations", "fit_steps", "batch_size", "planner_budget", "bc_timesteps",
+            "finetune_envs")  # fmt: skip
     for k in ints:
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"{where}: [hyperparams] {k} must be an integer >= 1, got {v!r}")
-    for k in ("bc_share", "random_fraction", "label_frac", "dagger_weight"):
+    for k in ("dagger_timesteps", "finetune_timesteps"):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"{where}: [hyperparams] {k} must be an integer >= 0, got {v!r}")
+    for k in ("random_fraction", "label_frac", "dagger_weight"):
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= v <= 1.0:
             raise ValueError(f"{where}: [hyperparams] {k} must be a number in [0, 1], got {v!r}")
-    for k in ("learning_rate", "log_std"):
+    for k in ("learning_rate", "log_std", "finetune_log_std"):
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
             raise ValueError(f"{where}: [hyperparams] {k} must be a finite number, got {v!r}")
@@ -79,6 +108,32 @@ def dagger_hyperparams(hp: dict[str, Any], where: str = "config") -> dict[str, A
         raise ValueError(f"{where}: [hyperparams] learning_rate must be > 0")
     if not isinstance(out["policy_kwargs"], dict):
         raise ValueError(f"{where}: [hyperparams] policy_kwargs must be a table")
+    return out
+
+
+def budget_of(hp: dict[str, Any]) -> int:
+    """The env steps a run takes: behaviour cloning, the DAgger iterations, the fine-tune."""
+    dagger = (hp["iterations"] - 1) * hp["dagger_timesteps"]
+    return hp["bc_timesteps"] + dagger + hp["finetune_timesteps"]
+
+
+def check_budget(total: int, hp: dict[str, Any], where: str = "config") -> None:
+    """``total_timesteps`` must be the sum of the parts (so the table's budget column is
+    what a run takes)."""
+    if total != budget_of(hp):
+        raise ValueError(
+            f"{where}: total_timesteps = {total} but bc_timesteps + (iterations - 1) x "
+            f"dagger_timesteps + finetune_timesteps = {budget_of(hp)}"
+        )
+
+
+def _scaled(hp: dict[str, Any], total: int) -> dict[str, Any]:
+    """``hp`` with its budget's parts scaled to ``total`` env steps (``--timesteps``)."""
+    f = total / max(1, budget_of(hp))
+    out = dict(hp)
+    out["bc_timesteps"] = max(1, round(hp["bc_timesteps"] * f))
+    out["dagger_timesteps"] = round(hp["dagger_timesteps"] * f)
+    out["finetune_timesteps"] = round(hp["finetune_timesteps"] * f)
     return out
 
 
@@ -185,6 +240,80 @@ def fit(model, data: list[tuple[np.ndarray, np.ndarray]], hp: dict[str, Any], rn
     return float(np.mean(losses[-100:]))
 
 
+def pretrain_value(model, env_cfg: dict[str, Any], n: int, gamma: float, seed: int) -> float:
+    """Fits the value net to the student's discounted returns from 2000 deterministic steps
+    of ``n`` envs (the rows' unfinished last episodes left out), so that a PPO fine-tune does
+    not start from a random critic. Returns the last 100 Adam steps' mean loss."""
+    import torch
+
+    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+
+    steps = 2000
+    env = TruckTrailerVecEnv(num_envs=n, **{k: v for k, v in env_cfg.items() if k != "num_envs"})
+    env.seed(SEED_BASE + seed * 100_000 + 80_000)
+    obs = env.reset()
+    student = _student(model)
+    obs_buf = np.zeros((steps, n, 4), dtype=np.float32)
+    rew = np.zeros((steps, n))
+    done = np.zeros((steps, n), dtype=bool)
+    for t in range(steps):
+        obs_buf[t] = obs
+        obs, rew[t], done[t], _ = env.step(student(obs).reshape(n, 1))
+    env.close()
+    ret = np.zeros((steps, n))
+    valid = np.zeros((steps, n), dtype=bool)
+    g, seen_end = np.zeros(n), np.zeros(n, dtype=bool)
+    for t in reversed(range(steps)):
+        g = rew[t] + gamma * g * ~done[t]
+        seen_end |= done[t]
+        ret[t], valid[t] = g, seen_end
+    x = torch.as_tensor(obs_buf[valid])
+    y = torch.as_tensor(ret[valid], dtype=torch.float32)
+    policy = model.policy
+    params = list(policy.mlp_extractor.value_net.parameters()) + list(policy.value_net.parameters())
+    opt = torch.optim.Adam(params, lr=1e-3)
+    rng = np.random.default_rng(seed)
+    losses = []
+    for _ in range(3000):
+        idx = torch.as_tensor(rng.integers(0, len(x), 512))
+        latent = policy.mlp_extractor.forward_critic(policy.extract_features(x[idx]))
+        loss = ((policy.value_net(latent).squeeze(-1) - y[idx]) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    return float(np.mean(losses[-100:]))
+
+
+def _finetune(model, env_cfg, hp, seed, run_dir, suite_eval, ev, best, t0, rows, taken, verbose):
+    """PPO from ``model``'s actor (and a critic fitted to its returns), evaluated as SB3 runs
+    are; its checkpoints become ``best_model.zip`` only above ``best`` (the best iterate's
+    score). Appends the evaluations to ``rows`` (timesteps counted from the run's start)."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from truck_env.training.sb3 import _callback, algo_kwargs, make_vec_env
+
+    ppo_kw, _ = algo_kwargs(copy.deepcopy(hp["finetune"]))
+    n = hp["finetune_envs"]
+    pretrain_value(model, env_cfg, n, float(ppo_kw.get("gamma", 0.99)), seed)
+    venv = make_vec_env({**env_cfg, "num_envs": n}, SEED_BASE + seed * 100_000 + 90_000)
+    ft = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=verbose,
+             policy_kwargs=model.policy_kwargs, **ppo_kw)  # fmt: skip
+    ft.policy.load_state_dict(model.policy.state_dict())
+    with torch.no_grad():
+        ft.policy.log_std.fill_(hp["finetune_log_std"])
+    every = int(ev.get("every", 0))
+    cb, evalcb = _callback(run_dir, suite_eval, every, n, t0)
+    evalcb.best = best
+    ft.learn(total_timesteps=hp["finetune_timesteps"], callback=cb)
+    venv.close()
+    for r in evalcb.rows:
+        rows.append({**r, "timesteps": taken + r["timesteps"], "iteration": "ppo",
+                     "actor": "student"})  # fmt: skip
+    return ft
+
+
 def train_dagger(
     config: dict[str, Any],
     *,
@@ -206,7 +335,6 @@ def train_dagger(
 
     del evaluate_every
     seed = int(config["seed"] if seed is None else seed)
-    budget = int(config["total_timesteps"] if total_timesteps is None else total_timesteps)
     run_dir = Path(out or f"runs/{config['name']}-s{seed}")
     run_dir.mkdir(parents=True, exist_ok=True)
     env_cfg = dict(config["env"])
@@ -217,6 +345,10 @@ def train_dagger(
             f"DAgger distils the planner: action_mode 'steer' or 'setpoint', not {mode!r}"
         )
     hp = dagger_hyperparams(config.get("hyperparams", {}), config.get("name", "config"))
+    if total_timesteps is None:
+        check_budget(int(config["total_timesteps"]), hp, config.get("name", "config"))
+    else:
+        hp = _scaled(hp, int(total_timesteps))
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -237,15 +369,14 @@ def train_dagger(
     ev = config.get("eval", {})
     suite_eval = SuiteEval(env_cfg, ev) if ev else None
     n_envs = env_cfg["num_envs"]
-    bc = budget if hp["iterations"] == 1 else budget * hp["bc_share"]
-    per_dagger = (budget - bc) / max(1, hp["iterations"] - 1)
     rows: list[dict[str, Any]] = []
     data: list[tuple[np.ndarray, np.ndarray]] = []
     best, taken = -1.0, 0
     t0 = time.perf_counter()
     for it in range(hp["iterations"]):
         student = None if it == 0 else _student(model)
-        steps = max(1, round((bc if it == 0 else per_dagger) / n_envs))
+        part = hp["bc_timesteps"] if it == 0 else hp["dagger_timesteps"]
+        steps = max(1, round(part / n_envs)) if it == 0 or part else 0
         obs, act, (docked, episodes) = collect(env_cfg, hp, planner, student, steps, seed, it, rng)
         taken += steps * n_envs
         data.append((obs, act))
@@ -274,8 +405,20 @@ def train_dagger(
         rows.append(row)
         if verbose:
             print(json.dumps(row), flush=True)
+    if hp["finetune_timesteps"] > 0:
+        if (run_dir / "best_model.zip").is_file():  # from the best iterate
+            model = PPO.load(run_dir / "best_model.zip", device="cpu")
+        model = _finetune(model, env_cfg, hp, seed, run_dir, suite_eval, ev, best, t0, rows,
+                          taken, verbose)  # fmt: skip
+        taken += hp["finetune_timesteps"]
     wall = time.perf_counter() - t0
     model.save(run_dir / "model.zip")
+    if rows:
+        keys = list(dict.fromkeys(k for r in rows for k in r))
+        with open(run_dir / "evaluations.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
     summary = {
         "config": {k: v for k, v in config.items() if k != "name"},
         "name": config["name"],
