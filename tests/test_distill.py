@@ -76,7 +76,7 @@ def test_tiny_dagger_run_loads_with_ppo_and_repeats(tmp_path):
 def test_finetune_follows_the_iterates_and_counts_its_steps(tmp_path):
     from stable_baselines3 import PPO
 
-    cfg = _config(tmp_path, ft=256)
+    cfg = _config(tmp_path, ft=200)  # PPO takes whole rollouts: 256 steps
     s = train(cfg, out=tmp_path / "ft")
     ev = s["evaluations"]
     # two iterates, then the fine-tune's evaluations every 128 steps, counted from the start
@@ -84,7 +84,7 @@ def test_finetune_follows_the_iterates_and_counts_its_steps(tmp_path):
     assert [e["timesteps"] for e in ev] == [600, 1200, 1328, 1456] and s["total_timesteps"] == 1456
     assert (tmp_path / "ft" / "evaluations.csv").read_text().count("\n") == 5
     model = PPO.load(s["model"], device="cpu")
-    assert model.num_timesteps == 256
+    assert model.num_timesteps == 256  # whole rollouts of 4 envs x 32 steps
     a, _ = model.predict(np.zeros((3, 4), np.float32), deterministic=True)
     assert a.shape == (3, 1)
 

@@ -410,7 +410,7 @@ def train_dagger(
             model = PPO.load(run_dir / "best_model.zip", device="cpu")
         model = _finetune(model, env_cfg, hp, seed, run_dir, suite_eval, ev, best, t0, rows,
                           taken, verbose)  # fmt: skip
-        taken += hp["finetune_timesteps"]
+        taken += int(model.num_timesteps)  # PPO rounds up to whole rollouts
     wall = time.perf_counter() - t0
     model.save(run_dir / "model.zip")
     if rows:
