@@ -29,7 +29,6 @@ mean that does not punish overshoot past a saturated label (the env clips the ac
 from __future__ import annotations
 
 import copy
-import csv
 import json
 import os
 import time
@@ -37,8 +36,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from truck_env.evaluation import machine
 
 #: DAgger's hyperparameters and their defaults.
 DEFAULTS: dict[str, Any] = {
@@ -249,7 +246,7 @@ def pretrain_value(model, env_cfg: dict[str, Any], n: int, gamma: float, seed: i
     from truck_env.integrations.sb3 import TruckTrailerVecEnv
 
     steps = 2000
-    env = TruckTrailerVecEnv(num_envs=n, **{k: v for k, v in env_cfg.items() if k != "num_envs"})
+    env = TruckTrailerVecEnv(**{**env_cfg, "num_envs": n})
     env.seed(SEED_BASE + seed * 100_000 + 80_000)
     obs = env.reset()
     student = _student(model)
@@ -320,30 +317,24 @@ def train_dagger(
     seed: int | None = None,
     total_timesteps: int | None = None,
     out: str | os.PathLike[str] | None = None,
-    evaluate_every: int | None = None,
     verbose: int = 0,
 ) -> dict[str, Any]:
     """Trains one DAgger configuration; returns the run summary (the keys of
-    ``training.sb3.train``'s) written to ``train.json``. ``evaluate_every`` is accepted for
-    the CLI's sake: DAgger evaluates after every iteration."""
+    ``training.sb3.train``'s) written to ``train.json``. A mode without a planner (not
+    ``steer`` or ``setpoint``) is refused by ``PlannerPolicy``."""
     import torch
     from stable_baselines3 import PPO
 
     from truck_env.integrations.sb3 import TruckTrailerVecEnv
     from truck_env.policies import PlannerPolicy
-    from truck_env.training.sb3 import SuiteEval
+    from truck_env.training.sb3 import SuiteEval, write_rows, write_summary
 
-    del evaluate_every
     seed = int(config["seed"] if seed is None else seed)
     run_dir = Path(out or f"runs/{config['name']}-s{seed}")
     run_dir.mkdir(parents=True, exist_ok=True)
     env_cfg = dict(config["env"])
     env_cfg.setdefault("num_envs", 16)
     mode = env_cfg.get("action_mode", "setpoint")
-    if mode not in ("steer", "setpoint"):
-        raise ValueError(
-            f"DAgger distils the planner: action_mode 'steer' or 'setpoint', not {mode!r}"
-        )
     hp = dagger_hyperparams(config.get("hyperparams", {}), config.get("name", "config"))
     if total_timesteps is None:
         check_budget(int(config["total_timesteps"]), hp, config.get("name", "config"))
@@ -361,7 +352,7 @@ def train_dagger(
         max_episode_steps=env_cfg.get("max_episode_steps"),
         budget=hp["planner_budget"],
     )
-    probe = TruckTrailerVecEnv(num_envs=1, **{k: v for k, v in env_cfg.items() if k != "num_envs"})
+    probe = TruckTrailerVecEnv(**{**env_cfg, "num_envs": 1})
     model = PPO("MlpPolicy", probe, seed=seed, device="cpu", policy_kwargs=hp["policy_kwargs"])
     probe.close()
     with torch.no_grad():
@@ -391,14 +382,8 @@ def train_dagger(
             "loss": loss,
         }
         if suite_eval is not None:
-            per = suite_eval.all(model)
-            m = per[suite_eval.label]
-            row.update(success_rate=m["success_rate"], ci_low=m["success_ci95"][0],
-                       ci_high=m["success_ci95"][1],
-                       fuzzy_success_rate=suite_eval.fuzzy["success_rate"])  # fmt: skip
-            if len(per) > 1:
-                row.update({f"success {k}": v["success_rate"] for k, v in per.items()})
-            score = float(np.mean([v["success_rate"] for v in per.values()]))
+            ev_row, _, score = suite_eval.row(model, taken, t0)
+            row.update(ev_row)
             if score > best:
                 best = score
                 model.save(run_dir / "best_model.zip")
@@ -414,24 +399,5 @@ def train_dagger(
     wall = time.perf_counter() - t0
     model.save(run_dir / "model.zip")
     if rows:
-        keys = list(dict.fromkeys(k for r in rows for k in r))
-        with open(run_dir / "evaluations.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
-    summary = {
-        "config": {k: v for k, v in config.items() if k != "name"},
-        "name": config["name"],
-        "seed": seed,
-        "total_timesteps": taken,
-        "wall_s": round(wall, 2),
-        "machine": machine(),
-        "evaluations": rows,
-        "fuzzy": None if suite_eval is None else suite_eval.fuzzy["success_rate"],
-        "fuzzy_all": None
-        if suite_eval is None
-        else {k: v["success_rate"] for k, v in suite_eval.fuzzy_all.items()},
-        "model": str(run_dir / "model.zip"),
-    }
-    (run_dir / "train.json").write_text(json.dumps(summary, indent=2, default=str))
-    return summary
+        write_rows(run_dir / "evaluations.csv", rows)
+    return write_summary(config, seed, taken, wall, rows, suite_eval, run_dir)

@@ -170,10 +170,58 @@ class SuiteEval:
             for label, suite, kw in self.suites
         }
 
+    def row(self, model, timesteps: int, t0: float) -> tuple[dict[str, Any], dict, float]:
+        """One evaluation of ``model``: the learning-curve row (``timesteps``, the wall time
+        since ``t0``, the first suite's rate and interval, the fuzzy baseline's, every suite's
+        rate), the metrics per suite, and the score a best checkpoint is chosen by (the mean
+        rate over the suites)."""
+        per = self.all(model)
+        m = per[self.label]
+        row = {
+            "timesteps": timesteps,
+            "wall_s": round(time.perf_counter() - t0, 2),
+            "success_rate": m["success_rate"],
+            "ci_low": m["success_ci95"][0],
+            "ci_high": m["success_ci95"][1],
+            "fuzzy_success_rate": self.fuzzy["success_rate"],
+        }
+        if len(per) > 1:  # every suite's rate, the first's again under its label
+            row.update({f"success {k}": v["success_rate"] for k, v in per.items()})
+        return row, per, float(np.mean([v["success_rate"] for v in per.values()]))
+
     def __call__(self, model) -> dict[str, Any]:
         """Metrics on the first suite."""
         report = self._evaluate([self._policy(model, self.mode, "agent")], self.suite, **self.kw)
         return report["policies"][0]["metrics"]
+
+
+def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+    """The learning curve as CSV, one column per key any row has (in first-seen order)."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def write_summary(config, seed, timesteps, wall, rows, suite_eval, run_dir: Path) -> dict:
+    """The run summary, written to ``train.json`` (the same keys for every algorithm)."""
+    summary = {
+        "config": {k: v for k, v in config.items() if k != "name"},
+        "name": config["name"],
+        "seed": seed,
+        "total_timesteps": int(timesteps),
+        "wall_s": round(wall, 2),
+        "machine": machine(),
+        "evaluations": rows,
+        "fuzzy": None if suite_eval is None else suite_eval.fuzzy["success_rate"],
+        "fuzzy_all": None
+        if suite_eval is None
+        else {k: v["success_rate"] for k, v in suite_eval.fuzzy_all.items()},
+        "model": str(run_dir / "model.zip"),
+    }
+    (run_dir / "train.json").write_text(json.dumps(summary, indent=2, default=str))
+    return summary
 
 
 def _callback(run_dir: Path, suite_eval: SuiteEval | None, every: int, n_envs: int, t0: float):
@@ -187,27 +235,12 @@ def _callback(run_dir: Path, suite_eval: SuiteEval | None, every: int, n_envs: i
             self.next_at = every
 
         def _evaluate(self) -> None:
-            per = suite_eval.all(self.model)
-            m = per[suite_eval.label]
-            row = {
-                "timesteps": self.num_timesteps,
-                "wall_s": round(time.perf_counter() - t0, 2),
-                "success_rate": m["success_rate"],
-                "ci_low": m["success_ci95"][0],
-                "ci_high": m["success_ci95"][1],
-                "fuzzy_success_rate": suite_eval.fuzzy["success_rate"],
-            }
-            if len(per) > 1:  # every suite's rate, the first's again under its label
-                row.update({f"success {k}": v["success_rate"] for k, v in per.items()})
+            row, per, score = suite_eval.row(self.model, self.num_timesteps, t0)
             self.rows.append(row)
             for k, v in per.items():
                 self.logger.record(f"eval/success {k}", v["success_rate"])
                 self.logger.record(f"eval/fuzzy {k}", suite_eval.fuzzy_all[k]["success_rate"])
-            with open(run_dir / "evaluations.csv", "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=list(row))
-                w.writeheader()
-                w.writerows(self.rows)
-            score = float(np.mean([v["success_rate"] for v in per.values()]))
+            write_rows(run_dir / "evaluations.csv", self.rows)
             if score > self.best:  # the mean over the eval suites
                 self.best = score
                 self.model.save(run_dir / "best_model.zip")
@@ -275,21 +308,8 @@ def train(
     model.learn(total_timesteps=steps, callback=cb, progress_bar=progress and _has_bar())
     wall = time.perf_counter() - t0
     model.save(run_dir / "model.zip")
-    summary = {
-        "config": {k: v for k, v in config.items() if k != "name"},
-        "name": config["name"],
-        "seed": seed,
-        "total_timesteps": int(model.num_timesteps),
-        "wall_s": round(wall, 2),
-        "machine": machine(),
-        "evaluations": evalcb.rows,
-        "fuzzy": None if suite_eval is None else suite_eval.fuzzy["success_rate"],
-        "fuzzy_all": None
-        if suite_eval is None
-        else {k: v["success_rate"] for k, v in suite_eval.fuzzy_all.items()},
-        "model": str(run_dir / "model.zip"),
-    }
-    (run_dir / "train.json").write_text(json.dumps(summary, indent=2))
+    summary = write_summary(config, seed, model.num_timesteps, wall, evalcb.rows, suite_eval,
+                            run_dir)  # fmt: skip
     venv.close()
     return summary
 
