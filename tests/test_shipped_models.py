@@ -9,13 +9,12 @@ import numpy as np
 import pytest
 
 from truck_env.evaluation import make_suite, run_episodes, sb3_policy
+from truck_env.evaluation.policy import sb3_class
 
 sb3 = pytest.importorskip("stable_baselines3")
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = json.loads((ROOT / "baselines/results/results.json").read_text())["shipped"]
-#: DAgger (training.distill) fits a PPO MlpPolicy.
-CLASS = {"PPO": "PPO", "SAC": "SAC", "TD3": "TD3", "DAgger": "PPO"}
 
 
 def test_every_shipped_file_is_listed_and_every_listed_file_is_shipped():
@@ -27,7 +26,7 @@ def test_every_shipped_file_is_listed_and_every_listed_file_is_shipped():
 @pytest.mark.parametrize("key", sorted(SHIPPED))
 def test_shipped_agent_loads_alone_acts_and_docks(key):
     info = SHIPPED[key]
-    model = getattr(sb3, CLASS[info["algo"]]).load(ROOT / info["path"], device="cpu")
+    model = getattr(sb3, sb3_class(info["algo"])).load(ROOT / info["path"], device="cpu")
     obs = np.random.default_rng(0).uniform(-2, 2, (16, 4)).astype(np.float32)
     a, _ = model.predict(obs, deterministic=True)
     assert a.shape == (16, 1) and np.all(np.isfinite(a))

@@ -123,6 +123,13 @@ def sb3_policy(model: Any, mode: str, name: str, source: dict | None = None) -> 
 _NSTEP_LOAD_WARNING = r"`n_steps=\d+` is ignored because a custom `replay_buffer_class`"
 
 
+def sb3_class(algo: str) -> str:
+    """The SB3 class a model trained with ``algo`` loads with: the algorithm itself, but PPO
+    for DAgger (``training.distill`` fits a PPO ``MlpPolicy``)."""
+    a = algo.upper()
+    return "PPO" if a == "DAGGER" else a
+
+
 def load_sb3_model(path: str, algo: str | None) -> tuple[Any, str]:
     """A saved SB3 model and its algorithm: ``algo`` or the first of PPO, SAC, TD3, A2C,
     DDPG that loads the file. SB3 unpickles the zip's ``data``: only for files you trust
@@ -134,8 +141,7 @@ def load_sb3_model(path: str, algo: str | None) -> tuple[Any, str]:
         import stable_baselines3 as sb3
     except ImportError:
         raise ValueError("--model needs stable-baselines3: pip install 'truck-env[sb3]'") from None
-    # DAgger (training.distill) fits a PPO MlpPolicy: its models load as PPO
-    names = (("PPO" if algo.upper() == "DAGGER" else algo.upper()),) if algo else SB3_ALGOS
+    names = (sb3_class(algo),) if algo else SB3_ALGOS
     errors = []
     for a in names:
         cls = getattr(sb3, a, None)
