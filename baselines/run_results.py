@@ -43,6 +43,7 @@ from truck_env.evaluation import (
     resolve_policies,
 )
 from truck_env.evaluation import labels as labels_mod
+from truck_env.evaluation.robust import PERTURBATIONS, robustness
 from truck_env.training.config import load_config
 
 HERE = Path(__file__).resolve().parent
@@ -325,6 +326,103 @@ def _compare_shipped(info: dict) -> list[dict]:
     return rows
 
 
+#: The suite of the robustness section: the reported `hard` suite.
+ROBUST_SUITE = ("hard", "hard", 2000, 0, "standard")
+
+
+def _robustness(shipped: dict) -> list[dict]:
+    """Per dynamics of a shipped agent: the fuzzy cascade and that dynamics' shipped agents on
+    the reported `hard` suite, nominal and under every robustness perturbation (paired with
+    the same policy's nominal run); one row per policy."""
+    rows = []
+    label, name, episodes, seed, tol = ROBUST_SUITE
+    suite = _suite(name, episodes, seed)
+    for dyn in sorted({v["dynamics"] for v in shipped.values()}):
+        pols = resolve_policies(["fuzzy"])
+        for v in shipped.values():
+            if v["dynamics"] == dyn:
+                agent = load_sb3(str(HERE.parent / v["path"]), v["algo"], v["mode"])
+                agent.name = Path(v["path"]).stem
+                pols.append(agent)
+        task = {"dynamics": (dyn,), "tolerance": tol, "progress": False}
+        nominal = evaluate(pols, suite, **task)
+        block = robustness(nominal, pols, suite, evaluate=evaluate, **task)
+        by = {(e["policy"], e["perturbation"]): e for e in block["results"]}
+        for r in nominal["policies"]:
+            rows.append({
+                "policy": r["name"], "mode": r["mode"], "dynamics": dyn,
+                "nominal": r["metrics"]["success_rate"],
+                "perturbed": {p.name: {k: by[(r["name"], p.name)][k] for k in
+                                       ("success_rate", "change", "mcnemar", "significant")}
+                              for p in PERTURBATIONS},
+            })  # fmt: skip
+    return rows
+
+
+def _targets(runs: list[dict], shipped: dict, comparisons: dict, ceil: dict) -> list[str]:
+    """Issue 15's targets, each with its figure and met / not met."""
+
+    def ok(b: bool) -> str:
+        return "met" if b else "not met"
+
+    lines = []
+    for name in sorted({r["config"] for r in runs}):
+        rs = [r for r in runs if r["config"] == name]
+        if rs[0]["algo"] in ("SAC", "TD3") and rs[0]["mode"] == "setpoint":
+            m = float(np.mean([r["metrics"]["random"]["success_rate"] for r in rs]))
+            lines.append(f"- `{name}` mean `random` over {len(rs)} seeds >= 0.99: {m:.3f} "
+                         f"({ok(m >= 0.99)})")  # fmt: skip
+    # The best config: the smallest gap between its 5-seed mean on hard and its mode's ceiling.
+    gaps = []
+    for name in sorted({r["config"] for r in runs}):
+        rs = [r for r in runs if r["config"] == name]
+        ce = ceil.get((rs[0]["dynamics"], rs[0]["mode"], "hard"))
+        if ce is not None:
+            m = float(np.mean([r["metrics"]["hard"]["success_rate"] for r in rs]))
+            gaps.append((ce - m, name, m, ce, len(rs)))
+    if gaps:
+        gap, name, m, ce, n = min(gaps)
+        lines.append(f"- best config's mean `hard` over {n} seeds within 0.03 of its mode's "
+                     f"ceiling: `{name}` {m:.3f} against {ce:.3f} ({gap:.3f} below): "
+                     f"{ok(gap <= 0.03)}")  # fmt: skip
+    metrics = {}
+    for k, v in shipped.items():
+        r = next((r for r in runs if r["config"] == v["config"] and r["seed"] == v["seed"]), None)
+        if r is None:
+            continue
+        m = metrics[k] = r["metrics"]
+        hard, strict = m["hard"]["success_rate"], m["random strict"]["success_rate"]
+        full = all(m[s]["success_rate"] == 1.0 for s in ("grid", "random"))
+        ce = ceil.get((v["dynamics"], v["mode"], "hard"))
+        if v["mode"] == "setpoint" and ce is not None:
+            lines.append(
+                f"- shipped {k}: `hard` {hard:.3f} within 0.015 of the ceiling "
+                f"{ce:.3f}: {ok(hard >= ce - 0.015)}; `random` strict {strict:.3f} >= 0.99: "
+                f"{ok(strict >= 0.99)}; grid and `random` 1.000: {ok(full)}"
+            )
+        elif v["mode"] == "steer":
+            lines.append(f"- shipped {k}: `hard` {hard:.3f} >= 0.98: {ok(hard >= 0.98)}; "
+                         f"`random` strict {strict:.3f} >= 0.99: {ok(strict >= 0.99)}")  # fmt: skip
+    if "setpoint paper" in metrics and "setpoint kinematic" in metrics:
+        p, k = metrics["setpoint paper"], metrics["setpoint kinematic"]
+        d = {s: k[s]["success_rate"] - p[s]["success_rate"] for s in ("hard", "random strict")}
+        lines.append("- shipped setpoint kinematic within 0.02 of the paper agent: "
+                     + ", ".join(f"`{s}` {v:+.3f}" for s, v in d.items())
+                     + f": {ok(all(v >= -0.02 for v in d.values()))}")  # fmt: skip
+    rows = [c for c in comparisons.get("residual paper", []) if c["baseline"] == "flc-t"]
+    if rows:
+        below = [c["suite"] for c in rows if c["success_diff"] < 0 and c["significant"]]
+        hard = next(c for c in rows if c["suite"] == "hard")
+        lines.append(
+            "- shipped residual agent never significantly below FLC_T on a reported suite: "
+            + (f"below on {', '.join(below)}" if below else "never below")
+            + f" ({ok(not below)}); above it on `hard`: {hard['agent_rate']:.3f} against "
+            f"{hard['baseline_rate']:.3f}, p = {hard['mcnemar']['p']:.3g} "
+            f"({ok(hard['success_diff'] > 0 and hard['significant'])})"
+        )
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--configs", nargs="*", help="config names (default: all SB3 configs)")
@@ -396,12 +494,13 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
         previous = {}
     shipped = _ship(runs, runs_dir, previous) if ship else previous
     comparisons = {k: _compare_shipped(v) for k, v in shipped.items()}
+    robust = _robustness(shipped) if shipped else []
     _plot(runs, ceil, out / "learning_curves.png")
     mach = machine()
     (out / "results.json").write_text(json.dumps({
         "machine": mach, "suites": SUITES, "validation": VALIDATION,
         "runs": [{k: v for k, v in r.items() if k != "evaluations"} for r in runs],
-        "shipped": shipped, "comparisons": comparisons,
+        "shipped": shipped, "comparisons": comparisons, "robustness": robust,
         "ceilings": {" ".join(k): v for k, v in ceil.items()},
         "baselines": {f"{k[0]} ({k[1]})": v for k, v in baselines.items()},
     }, indent=1, default=str))  # fmt: skip
@@ -525,31 +624,34 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
                 f"{c['mcnemar']['c']} | {c['mcnemar']['p']:.3g} | "
                 f"{'yes' if c['significant'] else 'no'} |"
             )
+    if robust:
+        names = [p.name for p in PERTURBATIONS]
+        lab_r, n_r, e_r, s_r, t_r = ROBUST_SUITE
+        lines += [
+            "",
+            "## Robustness of the shipped agents",
+            "",
+            f"`{lab_r}` (= {n_r} --episodes {e_r} --seed {s_r} --tolerance {t_r}) under each "
+            "perturbation of `truck_env.evaluation.robust` (what `truck-env eval --robust` "
+            "runs; noise seed 0): the success rate and its paired change against the same "
+            "policy on the nominal rig (`*`: McNemar p < 0.05). The ceiling certifies the "
+            "nominal rig only. "
+            + "; ".join(f"`{p.name}`: {p.description}" for p in PERTURBATIONS)
+            + ".",
+            "",
+            "| policy | mode | dynamics | nominal | " + " | ".join(names) + " |",
+            "|---|---|---|---|" + "---|" * len(names),
+        ]
+        for r in robust:
+            cells = []
+            for n in names:
+                e = r["perturbed"][n]
+                star = "*" if e["significant"] else ""
+                cells.append(f"{e['success_rate']:.3f} ({e['change']:+.3f}{star})")
+            lines.append(f"| {r['policy']} | {r['mode']} | {r['dynamics']} | "
+                         f"{r['nominal']:.3f} | " + " | ".join(cells) + " |")  # fmt: skip
     lines += ["", "## Issue 15's targets (from the runs above)", ""]
-    for name in sorted({r["config"] for r in runs}):
-        rs = [r for r in runs if r["config"] == name]
-        if rs[0]["algo"] in ("SAC", "TD3") and rs[0]["mode"] == "setpoint":
-            m = float(np.mean([r["metrics"]["random"]["success_rate"] for r in rs]))
-            lines.append(f"- `{name}` mean `random` over {len(rs)} seeds >= 0.99: {m:.3f} "
-                         f"({'met' if m >= 0.99 else 'not met'})")  # fmt: skip
-    for k, v in shipped.items():
-        r = next((r for r in runs if r["config"] == v["config"] and r["seed"] == v["seed"]), None)
-        if r is None:
-            continue
-        m = r["metrics"]
-        hard, strict = m["hard"]["success_rate"], m["random strict"]["success_rate"]
-        ce = ceil.get((v["dynamics"], v["mode"], "hard"))
-        if v["mode"] == "setpoint" and ce is not None:
-            ok_h = "met" if hard >= ce - 0.015 else "not met"
-            ok_s = "met" if strict >= 0.99 else "not met"
-            lines.append(
-                f"- shipped {k}: `hard` {hard:.3f} within 0.015 of the ceiling "
-                f"{ce:.3f}: {ok_h}; `random` strict {strict:.3f} >= 0.99: {ok_s}"
-            )
-        elif v["mode"] == "steer":
-            lines.append(f"- shipped {k}: `hard` {hard:.3f} >= 0.98: "
-                         f"{'met' if hard >= 0.98 else 'not met'}; `random` strict {strict:.3f}"
-                         f" >= 0.99: {'met' if strict >= 0.99 else 'not met'}")  # fmt: skip
+    lines += _targets(runs, shipped, comparisons, ceil)
     lines += ["", "![learning curves](learning_curves.png)", ""]
     (out / "RESULTS.md").write_text("\n".join(lines))
     print(f"wrote {out / 'RESULTS.md'}")

@@ -242,6 +242,46 @@ def test_run_results_ceilings_and_resume(tmp_path):
     assert rr._best_step(rows) == 30
 
 
+def test_run_results_targets_lines():
+    """RESULTS.md's target lines: each of issue 15's targets with its figure and met / not
+    met, computed from the runs, the shipped agents, their comparisons and the ceilings."""
+    rr = _run_results()
+
+    def run(config, algo, mode, dyn, seed, hard, strict=1.0, rnd=1.0, grid=1.0):
+        m = {"hard": hard, "random strict": strict, "random": rnd, "grid": grid}
+        return {"config": config, "algo": algo, "mode": mode, "dynamics": dyn, "seed": seed,
+                "metrics": {k: {"success_rate": v} for k, v in m.items()}}  # fmt: skip
+
+    runs = [run("ppo_sp", "PPO", "setpoint", "paper", s, h) for s, h in enumerate((0.94, 0.953))]
+    runs += [run("sac_sp", "SAC", "setpoint", "paper", s, 0.5, rnd=r)
+             for s, r in enumerate((0.99, 0.98))]  # fmt: skip
+    runs += [run("ppo_k", "PPO", "setpoint", "kinematic", 0, 0.91, strict=0.97)]
+    runs += [run("st", "DAgger", "steer", "paper", 0, 0.981, strict=0.989)]
+    ceil = {("paper", "setpoint", "hard"): 0.967, ("kinematic", "setpoint", "hard"): 0.963,
+            ("paper", "steer", "hard"): 0.992}  # fmt: skip
+    ship = {
+        "setpoint paper": {"config": "ppo_sp", "seed": 1, "mode": "setpoint", "dynamics": "paper"},
+        "setpoint kinematic": {"config": "ppo_k", "seed": 0, "mode": "setpoint",
+                               "dynamics": "kinematic"},
+        "steer paper": {"config": "st", "seed": 0, "mode": "steer", "dynamics": "paper"},
+    }  # fmt: skip
+    cmp = {"residual paper": [
+        {"suite": s, "baseline": "flc-t", "agent_rate": a, "baseline_rate": b,
+         "success_diff": a - b, "significant": sig, "mcnemar": {"p": 0.001 if sig else 0.5}}
+        for s, a, b, sig in (("random", 0.99, 1.0, True), ("hard", 0.9, 0.8, True))
+    ]}  # fmt: skip
+    text = "\n".join(rr._targets(runs, ship, cmp, ceil))
+    assert "`sac_sp` mean `random` over 2 seeds >= 0.99: 0.985 (not met)" in text
+    assert "`st` 0.981 against 0.992 (0.011 below): met" in text  # the smallest gap
+    assert "shipped setpoint paper: `hard` 0.953 within 0.015 of the ceiling 0.967: met" in text
+    assert (
+        "shipped steer paper: `hard` 0.981 >= 0.98: met; `random` strict 0.989 >= 0.99: "
+        "not met" in text
+    )
+    assert "within 0.02 of the paper agent: `hard` -0.043, `random strict` -0.030: not met" in text
+    assert "below on random (not met); above it on `hard`: 0.900 against 0.800" in text
+
+
 def _configs_dir():
     from pathlib import Path
 
