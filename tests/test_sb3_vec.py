@@ -147,3 +147,34 @@ def test_nan_action_is_a_value_error():
 
 def test_single_env_passes_sb3_check_env():
     check_env(TruckTrailerEnv(), warn=True)
+
+
+def test_step_infos_are_fresh_dicts_with_the_comprehensions_keys():
+    """`_core.step_infos` (the adapter's per-step infos, built in Rust) gives what the Python
+    comprehension it replaced gave: the same keys in the same order, Python floats and ints,
+    one fresh dict per sub-env (a caller may mutate one), and a clear error on a bad shape."""
+    from truck_env import _core
+
+    rng = np.random.default_rng(3)
+    state, steps = rng.normal(size=(5, 4)) * 50, np.arange(5, dtype=np.int64) * 7
+    got = _core.step_infos(state, steps, True)
+    x, y, alpha, beta = state.T.tolist()
+    want = [
+        {"x": a, "y": b, "alpha": c, "beta": d, "steps": s, "outcome": "running",
+         "TimeLimit.truncated": False}
+        for a, b, c, d, s in zip(x, y, alpha, beta, steps.tolist(), strict=True)
+    ]  # fmt: skip
+    assert got == want and [list(d) for d in got] == [list(d) for d in want]
+    assert all(type(d["x"]) is float and type(d["steps"]) is int for d in got)
+    assert "TimeLimit.truncated" not in _core.step_infos(state, steps, False)[0]
+    got[0]["outcome"] = "docked"
+    assert got[1]["outcome"] == "running" and len({id(d) for d in got}) == 5
+    assert _core.step_infos(state, steps, True)[0]["outcome"] == "running"
+    with pytest.raises(ValueError, match=r"state must have shape \(5, 4\)"):
+        _core.step_infos(state[:4], steps, True)
+    vec = TruckTrailerVecEnv(3)
+    vec.reset()
+    _, _, _, infos = vec.step(np.zeros((3, 1), dtype=np.float32))
+    infos[0]["x"] = None  # the adapter's dicts are the caller's
+    _, _, _, again = vec.step(np.zeros((3, 1), dtype=np.float32))
+    assert isinstance(again[0]["x"], float)

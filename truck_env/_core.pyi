@@ -46,6 +46,13 @@ def episode_records(
     row: case, start, outcome (the name of the code), steps, final, path_length, path_ratio
     (``path_length / straight``, None where straight <= 0), docking_error."""
 
+def step_infos(
+    state: npt.NDArray[np.float64], steps: npt.NDArray[np.int64], time_limit: bool
+) -> list[dict[str, Any]]:
+    """The SB3 adapter's infos of a step or a reset, one fresh dict per row of ``state``
+    (``(N, 4)`` degrees): x, y, alpha, beta, steps, outcome ``"running"`` and, with
+    ``time_limit``, ``"TimeLimit.truncated": False``."""
+
 class TaskConfig:
     def __init__(
         self,

@@ -20,6 +20,7 @@ except ImportError as e:  # pragma: no cover - exercised only without SB3
         "TruckTrailerVecEnv needs stable-baselines3: pip install 'truck-env[sb3]'"
     ) from e
 
+from truck_env import _core
 from truck_env.config import (
     OBS_BOUND,
     OUTCOMES,
@@ -209,13 +210,8 @@ class TruckTrailerVecEnv(VecEnv):
                 )
             start = boxes[0]
         obs, state, steps = c.reset(states, start)
-        # Columns to lists, then one dict per sub-env: no list per sub-env (4096 small lists
-        # per step also set off the cyclic GC often; this is 3 to 4 times faster).
-        x, y, alpha, beta = state.T.tolist()
-        self.reset_infos = [
-            {"x": x_, "y": y_, "alpha": a_, "beta": b_, "steps": s, "outcome": "running"}
-            for x_, y_, a_, b_, s in zip(x, y, alpha, beta, steps.tolist(), strict=True)
-        ]
+        # One dict per sub-env, made in Rust (a Python comprehension was half of a step).
+        self.reset_infos = _core.step_infos(state, steps, False)
         if c.randomized:
             for info, p in zip(self.reset_infos, c.params().tolist(), strict=True):
                 info.update(info_params(p))
@@ -236,12 +232,7 @@ class TruckTrailerVecEnv(VecEnv):
             actions
         )
         dones = terminated | truncated
-        x, y, alpha, beta = state.T.tolist()  # as in reset
-        infos = [
-            {"x": x_, "y": y_, "alpha": a_, "beta": b_, "steps": s,
-             "outcome": "running", "TimeLimit.truncated": False}
-            for x_, y_, a_, b_, s in zip(x, y, alpha, beta, steps.tolist(), strict=True)
-        ]  # fmt: skip
+        infos = _core.step_infos(state, steps, True)  # as in reset, with TimeLimit.truncated
         if before is not None:
             for info, p in zip(infos, c.params().tolist(), strict=True):
                 info.update(info_params(p))

@@ -10,7 +10,8 @@
 //! - `batch`: `Batch`;
 //! - `fuzzy`: `Engine` and `FuzzyPolicy`;
 //! - `planner`: `Planner`;
-//! - `records`: `episode_records` (the evaluation runner's record dicts).
+//! - `records`: `episode_records` (the evaluation runner's record dicts), `step_infos` (the
+//!   SB3 adapter's info dicts).
 
 mod batch;
 mod config;
@@ -55,6 +56,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PLANNER_ACTION_SCALE", crate::planner::ACTION_SCALE)?;
     m.add_function(wrap_pyfunction!(core_seeds, m)?)?;
     m.add_function(wrap_pyfunction!(records::episode_records, m)?)?;
+    m.add_function(wrap_pyfunction!(records::step_infos, m)?)?;
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! `episode_records`: the evaluation runner's per-episode record dicts, built here in one
 //! call instead of one Python function call per episode (a 100k-case evaluation spent most of
-//! a second there); `records_tuple`: the fused runs' arrays.
+//! a second there); `records_tuple`: the fused runs' arrays; `step_infos`: the SB3 adapter's
+//! info dict per sub-env and step (half of its step at 64 envs when built in Python).
 
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -97,6 +98,66 @@ pub fn episode_records<'py>(
         out.append(d)?;
     }
     Ok(out)
+}
+
+/// The SB3 adapter's infos of a step (or a reset): one fresh dict per row, `{"x", "y",
+/// "alpha", "beta"}` from row `i` of `state` (degrees), `"steps": steps[i]`, `"outcome":
+/// "running"` and, with `time_limit`, `"TimeLimit.truncated": False`, keys in that order; the
+/// caller replaces the dicts of the sub-envs whose episode ended. The same dicts as the
+/// Python comprehension they replace (`tests/test_sb3_vec.py`).
+#[pyfunction]
+pub fn step_infos<'py>(
+    py: Python<'py>,
+    state: PyReadonlyArray2<'py, f64>,
+    steps: PyReadonlyArray1<'py, i64>,
+    time_limit: bool,
+) -> PyResult<Bound<'py, PyList>> {
+    let n = steps.len();
+    if state.shape() != [n, 4] {
+        return Err(PyValueError::new_err(format!(
+            "state must have shape {}, got {}",
+            super::convert::py_shape(&[n, 4]),
+            super::convert::py_shape(state.shape())
+        )));
+    }
+    let st = state.as_slice().map_err(|_| not_contiguous("state"))?;
+    let steps = steps.as_slice().map_err(|_| not_contiguous("steps"))?;
+    let keys = [
+        intern!(py, "x"),
+        intern!(py, "y"),
+        intern!(py, "alpha"),
+        intern!(py, "beta"),
+    ];
+    let (k_steps, k_outcome, k_trunc) = (
+        intern!(py, "steps"),
+        intern!(py, "outcome"),
+        intern!(py, "TimeLimit.truncated"),
+    );
+    // Each dict a copy of a template holding every key (CPython copies a small dict's table
+    // in one go), then its five values set in place: no resize of a growing dict, which
+    // made the dicts built key by key no faster than the Python comprehension.
+    let template = PyDict::new(py);
+    for k in keys {
+        template.set_item(k, 0.0)?;
+    }
+    template.set_item(k_steps, 0)?;
+    template.set_item(
+        k_outcome,
+        pyo3::types::PyString::intern(py, Outcome::Running.name()),
+    )?;
+    if time_limit {
+        template.set_item(k_trunc, false)?;
+    }
+    let mut dicts = Vec::with_capacity(n);
+    for (row, &s) in st.chunks_exact(4).zip(steps) {
+        let d = template.copy()?;
+        for (k, &v) in keys.iter().zip(row) {
+            d.set_item(k, v)?;
+        }
+        d.set_item(k_steps, s)?;
+        dicts.push(d);
+    }
+    PyList::new(py, dicts)
 }
 
 /// The fused runs' return value, `(outcomes (n,) uint8, steps (n,) int64, final (n, 4)
