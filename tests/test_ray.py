@@ -147,6 +147,7 @@ def test_tune_sweep_two_trials(ray_local, tmp_path):
         '"hyperparams.batch_size" = 256\n'
         '"hyperparams.n_epochs" = 1\n'
         '"env.num_envs" = 8\n'
+        '"env.start_mix.envs" = 4\n'  # the base config's mix takes 32 of its 64 sub-envs
         "[eval]\n"
         'suite = "paper"\n'
     )

@@ -307,3 +307,38 @@ def test_linear_schedule_strings(tmp_path):
     model = PPO.load(tmp_path / "run" / "model.zip", device="cpu")
     assert model.lr_schedule(1.0) == pytest.approx(1e-3)
     assert model.lr_schedule(0.5) == pytest.approx(5e-4)
+
+
+def test_start_mix(tmp_path):
+    """``[env] start_mix``: n of the sub-envs draw their starts from another box, in order
+    after the others; a bad entry or too many sub-envs are errors naming the file."""
+    from truck_env.training import sb3 as training_sb3
+
+    box = {"x": [-100, 100], "y": [40, 60], "alpha": [-90, 90], "beta": [-45, 45]}
+    env = {"num_envs": 6, "action_mode": "setpoint", "start": "hard",
+           "start_mix": {"envs": 2, "start": box}}  # fmt: skip
+    venv = training_sb3.make_vec_env(env, 0)
+    obs = venv.reset()
+    assert obs.shape == (6, 4)
+    ys = [i["y"] for i in venv.venv.reset_infos]
+    assert all(40 <= y <= 60 for y in ys[4:])
+    obs, rew, done, infos = venv.step(np.zeros((6, 1), np.float32))
+    assert obs.shape == (6, 4) and rew.shape == (6,) and len(infos) == 6
+    venv.close()
+    again = training_sb3.make_vec_env(env, 0)
+    assert [i["y"] for i in (again.reset(), again.venv.reset_infos)[1]] == ys
+    again.close()
+    head = 'algo = "PPO"\nseed = 0\ntotal_timesteps = 1\n[env]\nnum_envs = 4\n'
+    p = tmp_path / "c.toml"
+    mix = '[{ envs = 2, start = "random" }, { envs = 1, start = "hard" }]'
+    p.write_text(head + f"start_mix = {mix}\n")
+    assert len(load_config(p)["env"]["start_mix"]) == 2
+    for bad, match in [
+        ('start_mix = { envs = 4, start = "random" }\n', "leave start at least one"),
+        ('start_mix = { envs = 0, start = "random" }\n', "integer >= 1"),
+        ("start_mix = { envs = 1 }\n", "envs and start"),
+        ("start_mix = { envs = 1, start = { z = [0, 1] } }\n", "unknown start_mix.start keys"),
+    ]:
+        p.write_text(head + bad)
+        with pytest.raises(ValueError, match=match):
+            load_config(p)

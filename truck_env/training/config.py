@@ -10,6 +10,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from truck_env.config import parse_start
 from truck_env.evaluation.suites import SUITES, make_suite
 
 ALGOS = ("PPO", "SAC", "TD3", "DAgger")
@@ -31,6 +32,9 @@ ENV_KEYS = {
     "randomize",
     "obs_noise",
     "steer_rate",
+    # SB3 training only: a table { envs = n, start = box } or a list of them; n of the
+    # num_envs sub-envs draw their episodes' starts from box, those left over from start
+    "start_mix",
 }
 
 
@@ -110,6 +114,8 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ValueError(
             f"{p}: unknown [env] keys {sorted(set(env) - ENV_KEYS)}: allowed {sorted(ENV_KEYS)}"
         )
+    if "start_mix" in env:
+        check_start_mix(env, str(p), algo)
     ev = cfg.setdefault("eval", {})
     if set(ev) - EVAL_KEYS:
         raise ValueError(
@@ -137,6 +143,28 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
         check_budget(cfg["total_timesteps"], dagger_hyperparams(cfg["hyperparams"], str(p)), str(p))
     cfg["name"] = p.stem
     return cfg
+
+
+def check_start_mix(env: dict[str, Any], p: str, algo: str) -> None:
+    """``[env] start_mix``: a table ``{ envs = n, start = box }`` or a list of them, leaving at
+    least one of ``num_envs`` sub-envs to ``start``; SB3 algorithms only."""
+    mix = env["start_mix"]
+    if algo == "DAgger":
+        raise ValueError(f"{p}: [env] start_mix is for the SB3 algorithms, not DAgger")
+    items = [mix] if isinstance(mix, dict) else mix
+    if not isinstance(items, list) or not items:
+        raise ValueError(f"{p}: [env] start_mix must be a table or a list of tables")
+    for m in items:
+        if not isinstance(m, dict) or set(m) != {"envs", "start"}:
+            raise ValueError(f"{p}: [env] start_mix entries take envs and start, got {m!r}")
+        n = m["envs"]
+        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+            raise ValueError(f"{p}: [env] start_mix envs must be an integer >= 1, got {n!r}")
+        parse_start(m["start"], name="start_mix.start")
+    left = int(env.get("num_envs", 16)) - sum(m["envs"] for m in items)
+    if left < 1:
+        raise ValueError(f"{p}: [env] start_mix takes {sum(m['envs'] for m in items)} sub-envs, "
+                         f"num_envs must leave start at least one")  # fmt: skip
 
 
 RLLIB_KEYS = {
@@ -177,7 +205,7 @@ def load_rllib_config(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ValueError(f"{p}: set total_timesteps or iterations")
     for section in ("env", "env_runners", "training", "model", "eval"):
         cfg.setdefault(section, {})
-    _check_keys(str(p), "[env]", cfg["env"], ENV_KEYS - {"num_envs"})
+    _check_keys(str(p), "[env]", cfg["env"], ENV_KEYS - {"num_envs", "start_mix"})
     _check_keys(str(p), "[eval]", cfg["eval"], RLLIB_EVAL_KEYS)
     cfg["name"] = p.stem
     return cfg
