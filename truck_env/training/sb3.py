@@ -57,8 +57,40 @@ from truck_env.training.config import eval_kwargs, eval_suites
 #: running statistics, so the saved model acts on the plain env); ``noise_type`` ("normal" or
 #: "ornstein-uhlenbeck") and ``noise_std`` make TD3's (or SAC's) ``action_noise``; for OU,
 #: ``noise_theta`` (default 0.1) is the per-step pull to zero (correlation time 1 / theta
-#: steps) and ``noise_std`` the stationary standard deviation.
-EXTRA_HYPERPARAMS = ("reward_scale", "noise_type", "noise_std", "noise_theta")
+#: steps) and ``noise_std`` the stationary standard deviation. ``mirror = true`` (SAC, TD3):
+#: every sampled minibatch row is, with probability 1/2, replaced by its mirror image (x,
+#: alpha, beta and the action negated, y and the rewards kept), which the env's dynamics,
+#: rewards and inner loops map exactly onto each other; see ``mirrored_buffer``.
+EXTRA_HYPERPARAMS = ("reward_scale", "noise_type", "noise_std", "noise_theta", "mirror")
+
+#: The mirror x -> -x, alpha -> -alpha, beta -> -beta on the observation (x, y, alpha, beta).
+MIRROR = (-1.0, 1.0, -1.0, -1.0)
+
+
+def mirrored_buffer(n_steps: int):
+    """A replay buffer class (SB3's ``NStepReplayBuffer`` if ``n_steps > 1``, else
+    ``ReplayBuffer``) whose samples are mirrored row by row with probability 1/2: the agent
+    learns from both sides of every experience, so neither its critic nor its actor can keep
+    a bias towards one side of the dock (without it the deterministic SAC and TD3 policies end
+    at a systematic signed lateral offset of 3 to 5 and dock from one side only)."""
+    import torch
+    from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+
+    base = NStepReplayBuffer if n_steps > 1 else ReplayBuffer
+
+    class MirroredReplayBuffer(base):
+        def _get_samples(self, batch_inds, env=None):
+            s = super()._get_samples(batch_inds, env)
+            flip = torch.rand(s.actions.shape[0], 1, device=s.actions.device) < 0.5
+            m = torch.as_tensor(MIRROR, dtype=s.observations.dtype, device=s.observations.device)
+            so = torch.where(flip, m, torch.ones_like(m))
+            return s._replace(
+                observations=s.observations * so,
+                next_observations=s.next_observations * so,
+                actions=torch.where(flip, -s.actions, s.actions),
+            )
+
+    return MirroredReplayBuffer
 
 #: Hyperparameters that take an RL Zoo schedule string: ``"lin_3e-4"`` decays linearly from
 #: 3e-4 at the start of training to 0 at its end (SB3's ``LinearSchedule``, saved with the
@@ -203,6 +235,11 @@ def algo_kwargs(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], float]:
     noise_type = hp.pop("noise_type", None)
     noise_std = hp.pop("noise_std", None)
     theta = float(hp.pop("noise_theta", 0.1))
+    if hp.pop("mirror", False):  # the n-step returns then come from the buffer's own kwargs
+        n = int(hp.pop("n_steps", 1))
+        hp["replay_buffer_class"] = mirrored_buffer(n)
+        if n > 1:
+            hp["replay_buffer_kwargs"] = {"n_steps": n, "gamma": float(hp.get("gamma", 0.99))}
     if noise_type is not None or noise_std is not None:
         from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
@@ -383,6 +420,8 @@ def train(
     algo = getattr(sb3, config["algo"])
     model = algo("MlpPolicy", venv, seed=seed, verbose=verbose, tensorboard_log=tensorboard,
                  device="cpu", **hp)  # fmt: skip
+    if "replay_buffer_class" in hp:  # saved models name SB3's own buffer class (SB3 alone loads)
+        model.replay_buffer_class = type(model.replay_buffer).__mro__[1]
     ev = config.get("eval", {})
     every = int(ev.get("every", 0) if evaluate_every is None else evaluate_every)
     suite_eval = SuiteEval(env_cfg, ev) if ev or evaluate_every else None
