@@ -342,3 +342,55 @@ def test_start_mix(tmp_path):
         p.write_text(head + bad)
         with pytest.raises(ValueError, match=match):
             load_config(p)
+
+
+def test_mirror_replay_samples(tmp_path):
+    # hyperparams.mirror: every sampled row is the stored one or its mirror image (x, alpha,
+    # beta and the action negated, y and the n-step return kept), the env being exactly
+    # mirror-symmetric; the saved model names SB3's own buffer class (TD3.load alone).
+    import torch
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.buffers import NStepReplayBuffer
+
+    from truck_env import TruckTrailerEnv
+    from truck_env.training.sb3 import algo_kwargs
+
+    hp, _ = algo_kwargs({"mirror": True, "n_steps": 4, "gamma": 0.9})
+    assert "n_steps" not in hp and hp["replay_buffer_kwargs"] == {"n_steps": 4, "gamma": 0.9}
+    assert issubclass(hp["replay_buffer_class"], NStepReplayBuffer)
+    s = [30.0, 150.0, 20.0, -10.0]
+    envs = [TruckTrailerEnv(action_mode="setpoint") for _ in range(2)]
+    names = ("x", "y", "alpha", "beta")
+    for e, st in zip(envs, (s, [-s[0], s[1], -s[2], -s[3]]), strict=True):
+        box = {k: (v, v) for k, v in zip(names, st, strict=True)}
+        e.reset(seed=0, options={"start": box})
+    m = np.array([-1, 1, -1, -1], np.float32)
+    for a in np.linspace(-1, 1, 25, dtype=np.float32):
+        (o1, r1, *_), (o2, r2, *_) = envs[0].step([a]), envs[1].step([-a])
+        assert np.array_equal(o1 * m, o2) and r1 == r2
+    cfg_path = tmp_path / "mirror.toml"
+    cfg_path.write_text(
+        'algo = "TD3"\nseed = 1\ntotal_timesteps = 600\n[env]\nnum_envs = 4\n'
+        'action_mode = "setpoint"\n[hyperparams]\nlearning_starts = 100\nbuffer_size = 2000\n'
+        "n_steps = 4\nmirror = true\npolicy_kwargs = { net_arch = [8, 8] }\n"
+    )
+    cfg = load_config(cfg_path)
+    hp, _ = algo_kwargs(cfg["hyperparams"])
+    model = TD3("MlpPolicy", TruckTrailerEnv(action_mode="setpoint"), device="cpu", **hp)
+    model.learn(300)
+    buf = model.replay_buffer
+    idx = np.arange(min(buf.pos, 200) - 8)
+    torch.manual_seed(0)
+    got = buf._get_samples(idx)
+    ref = NStepReplayBuffer._get_samples(buf, idx)  # the same env indices: n_envs = 1
+    flipped = (got.actions != ref.actions).flatten()
+    assert 0 < int(flipped.sum()) < len(idx)
+    mm = torch.as_tensor(m)
+    for k in ("observations", "next_observations"):
+        g, r = getattr(got, k), getattr(ref, k)
+        assert torch.equal(g[flipped], r[flipped] * mm) and torch.equal(g[~flipped], r[~flipped])
+    assert torch.equal(got.rewards, ref.rewards)
+    assert torch.equal(got.actions[flipped], -ref.actions[flipped])
+    train(cfg, out=tmp_path / "run")
+    loaded = TD3.load(tmp_path / "run" / "model.zip", device="cpu")
+    assert loaded.replay_buffer_class is NStepReplayBuffer

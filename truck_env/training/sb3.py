@@ -92,6 +92,7 @@ def mirrored_buffer(n_steps: int):
 
     return MirroredReplayBuffer
 
+
 #: Hyperparameters that take an RL Zoo schedule string: ``"lin_3e-4"`` decays linearly from
 #: 3e-4 at the start of training to 0 at its end (SB3's ``LinearSchedule``, saved with the
 #: model, so ``PPO.load`` needs nothing else).
