@@ -365,20 +365,20 @@ def _targets(runs: list[dict], shipped: dict, comparisons: dict, ceil: dict) -> 
     def ok(b: bool) -> str:
         return "met" if b else "not met"
 
+    def mean(rs: list[dict], suite: str) -> float:
+        return float(np.mean([r["metrics"][suite]["success_rate"] for r in rs]))
+
     lines = []
+    gaps = []  # per config: the gap between its mean on hard and its mode's ceiling
     for name in sorted({r["config"] for r in runs}):
         rs = [r for r in runs if r["config"] == name]
         if rs[0]["algo"] in ("SAC", "TD3") and rs[0]["mode"] == "setpoint":
-            m = float(np.mean([r["metrics"]["random"]["success_rate"] for r in rs]))
+            m = mean(rs, "random")
             lines.append(f"- `{name}` mean `random` over {len(rs)} seeds >= 0.99: {m:.3f} "
                          f"({ok(m >= 0.99)})")  # fmt: skip
-    # The best config: the smallest gap between its 5-seed mean on hard and its mode's ceiling.
-    gaps = []
-    for name in sorted({r["config"] for r in runs}):
-        rs = [r for r in runs if r["config"] == name]
         ce = ceil.get((rs[0]["dynamics"], rs[0]["mode"], "hard"))
         if ce is not None:
-            m = float(np.mean([r["metrics"]["hard"]["success_rate"] for r in rs]))
+            m = mean(rs, "hard")
             gaps.append((ce - m, name, m, ce, len(rs)))
     if gaps:
         gap, name, m, ce, n = min(gaps)

@@ -145,9 +145,10 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     return cfg
 
 
-def check_start_mix(env: dict[str, Any], p: str, algo: str) -> None:
+def check_start_mix(env: dict[str, Any], p: str, algo: str) -> tuple[list[dict[str, Any]], int]:
     """``[env] start_mix``: a table ``{ envs = n, start = box }`` or a list of them, leaving at
-    least one of ``num_envs`` sub-envs to ``start``; SB3 algorithms only."""
+    least one of ``num_envs`` sub-envs (``TruckTrailerVecEnv``'s default, 1, if not given) to
+    ``start``; SB3 algorithms only. Returns the entries as a list and the sub-envs left."""
     mix = env["start_mix"]
     if algo == "DAgger":
         raise ValueError(f"{p}: [env] start_mix is for the SB3 algorithms, not DAgger")
@@ -161,10 +162,12 @@ def check_start_mix(env: dict[str, Any], p: str, algo: str) -> None:
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise ValueError(f"{p}: [env] start_mix envs must be an integer >= 1, got {n!r}")
         parse_start(m["start"], name="start_mix.start")
-    left = int(env.get("num_envs", 16)) - sum(m["envs"] for m in items)
+    taken = sum(m["envs"] for m in items)
+    left = int(env.get("num_envs", 1)) - taken
     if left < 1:
-        raise ValueError(f"{p}: [env] start_mix takes {sum(m['envs'] for m in items)} sub-envs, "
+        raise ValueError(f"{p}: [env] start_mix takes {taken} sub-envs, "
                          f"num_envs must leave start at least one")  # fmt: skip
+    return list(items), left
 
 
 RLLIB_KEYS = {

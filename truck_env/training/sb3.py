@@ -50,7 +50,7 @@ import numpy as np
 from truck_env.evaluation.policy import resolve_policies, sb3_policy
 from truck_env.evaluation.report import machine
 from truck_env.evaluation.runner import evaluate
-from truck_env.training.config import eval_kwargs, eval_suites
+from truck_env.training.config import check_start_mix, eval_kwargs, eval_suites
 
 #: Keys of ``[hyperparams]`` that are not the algorithm's constructor arguments (RL Zoo
 #: style): ``reward_scale`` multiplies every reward the agent learns from (a fixed factor, no
@@ -124,21 +124,16 @@ def make_vec_env(env_cfg: dict[str, Any], seed: int, reward_scale: float = 1.0):
 
     from truck_env.integrations.sb3 import TruckTrailerVecEnv
 
-    env_cfg = dict(env_cfg)
-    mix = env_cfg.pop("start_mix", None)
-    if mix:
-        mix = [mix] if isinstance(mix, dict) else list(mix)
-        n_mix = [int(m["envs"]) for m in mix]
-        n_main = int(env_cfg["num_envs"]) - sum(n_mix)
-        if min(n_mix) < 1 or n_main < 1:
-            raise ValueError(f"start_mix: envs {n_mix} must be >= 1 and leave num_envs some")
+    if env_cfg.get("start_mix"):
+        mix, n_main = check_start_mix(env_cfg, "make_vec_env", "SB3")
+        env_cfg = {k: v for k, v in env_cfg.items() if k != "start_mix"}
         venv = _concat(
             [TruckTrailerVecEnv(**{**env_cfg, "num_envs": n_main})]
-            + [TruckTrailerVecEnv(**{**env_cfg, "num_envs": n, "start": m["start"]})
-               for n, m in zip(n_mix, mix, strict=True)]
+            + [TruckTrailerVecEnv(**{**env_cfg, "num_envs": m["envs"], "start": m["start"]})
+               for m in mix]
         )  # fmt: skip
     else:
-        venv = TruckTrailerVecEnv(**env_cfg)
+        venv = TruckTrailerVecEnv(**{k: v for k, v in env_cfg.items() if k != "start_mix"})
     venv.seed(seed)
     venv = VecMonitor(venv)  # episode returns of the env's own reward
     if reward_scale != 1.0:
