@@ -29,7 +29,7 @@ fn single_step(c: &mut Criterion) {
 }
 
 fn batch_step(c: &mut Criterion, name: &str, n: usize, threshold: usize, autotune: bool) {
-    batch_step_mode(c, name, n, threshold, autotune, ActionMode::Steer);
+    batch_step_mode(c, name, n, threshold, autotune, ActionMode::Steer, false);
 }
 
 fn batch_step_mode(
@@ -39,6 +39,7 @@ fn batch_step_mode(
     threshold: usize,
     autotune: bool,
     mode: ActionMode,
+    python_outputs: bool,
 ) {
     let mut b = Batch::new(
         TaskConfig::default(),
@@ -59,6 +60,8 @@ fn batch_step_mode(
     let mut term = vec![false; n];
     let mut trunc = vec![false; n];
     let mut codes = vec![0u8; n];
+    let mut state = vec![0f64; 4 * n];
+    let mut steps = vec![0i64; n];
     let mut group = c.benchmark_group(name);
     group.throughput(Throughput::Elements(n as u64));
     group.bench_function(format!("{n}"), |bch| {
@@ -71,8 +74,8 @@ fn batch_step_mode(
                     terminated: &mut term,
                     truncated: &mut trunc,
                     outcomes: &mut codes,
-                    state_deg: None,
-                    steps: None,
+                    state_deg: python_outputs.then_some(&mut state[..]),
+                    steps: python_outputs.then_some(&mut steps[..]),
                     final_obs: None,
                     final_state_deg: None,
                     final_steps: None,
@@ -96,6 +99,17 @@ fn batch_benches(c: &mut Criterion) {
         usize::MAX,
         false,
         ActionMode::Setpoint,
+        false,
+    );
+    // What the Python vector env asks for: the states (degrees) and step counts too.
+    batch_step_mode(
+        c,
+        "batch_step_steer_python_outputs_1_thread",
+        4096,
+        usize::MAX,
+        false,
+        ActionMode::Steer,
+        true,
     );
 }
 

@@ -186,6 +186,8 @@ pub(super) struct Shared<'a> {
     pub(super) tracker: Option<&'a dyn SetpointTracker>,
     /// `cfg.params.small_asin()`, decided once per step.
     pub(super) small_asin: bool,
+    /// Run the AVX2 build of the kernel (the CPU has it; `Batch::set_baseline_kernel` off).
+    pub(super) avx2: bool,
 }
 
 /// Envs stepped together: one scalar pass for the controls, one vectorised pass that does the
@@ -275,7 +277,7 @@ pub fn kernel_isa() -> &'static str {
 }
 
 /// Whether the CPU runs the AVX2 build (std caches the detection).
-fn has_avx2() -> bool {
+pub(super) fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::arch::is_x86_feature_detected!("avx2")
@@ -292,6 +294,9 @@ fn has_avx2() -> bool {
 /// envs it got wrong (reset by NextStep, crossed the dock line, ended in a
 /// SameStep step). With AVX2 (detected at run time) it runs 4 lanes wide, otherwise 2 (SSE2);
 /// both round every lane as scalar code does, so the bits are the same on every x86-64 CPU.
+/// (The step runs `vector_pass_any` inside `Shared::run_blocks_avx2`; this is the pass alone,
+/// for the test that the two builds agree.)
+#[cfg(test)]
 fn vector_pass(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
     #[cfg(target_arch = "x86_64")]
     {
@@ -304,7 +309,7 @@ fn vector_pass(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
     vector_pass_any(sh, sc, m);
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 unsafe fn vector_pass_avx2(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
     vector_pass_any(sh, sc, m);
@@ -390,13 +395,35 @@ impl Shared<'_> {
             self.run_scalar(l);
             return;
         }
+        #[cfg(target_arch = "x86_64")]
+        {
+            if self.avx2 {
+                // SAFETY: `avx2` is set only where the CPU supports AVX2 (`has_avx2`).
+                unsafe { self.run_blocks_avx2(l) };
+                return;
+            }
+        }
+        self.run_blocks(l);
+    }
+
+    /// `run_blocks` built for AVX2: the scalar passes around the vectorised one are copies,
+    /// selects and a few products, which AVX2 widens too (and rounds as scalar code does).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_blocks_avx2(&self, l: &mut Lanes<'_>) {
+        self.run_blocks(l);
+    }
+
+    /// Every env of `l`, a block at a time: controls, the vectorised pass, the commit.
+    #[inline(always)]
+    fn run_blocks(&self, l: &mut Lanes<'_>) {
         let mut sc = Scratch::new();
         let n = l.len();
         let mut start = 0;
         while start < n {
             let m = BLOCK.min(n - start);
             self.prepare(l, start, m, &mut sc);
-            vector_pass(self, &mut sc, m);
+            vector_pass_any(self, &mut sc, m);
             self.commit(l, start, m, &sc);
             self.write_extras(l, start, m);
             start += m;
@@ -455,8 +482,13 @@ impl Shared<'_> {
 
     /// The scalar pass before the vectorised one: each env's controls (the tracker is a trait
     /// object) and what the vectorised pass overwrites.
+    #[inline(always)]
     fn prepare(&self, l: &Lanes<'_>, start: usize, m: usize, sc: &mut Scratch) {
         let next_step = self.autoreset == Autoreset::NextStep;
+        if self.mode == ActionMode::Steer {
+            self.prepare_steer(l, start, m, sc, next_step);
+            return;
+        }
         for k in 0..m {
             let j = start + k;
             let before = State {
@@ -486,21 +518,101 @@ impl Shared<'_> {
         }
     }
 
-    /// The scalar pass after the vectorised one: writes its results to the lanes and outputs,
-    /// and redoes the envs it marked (see `redo`).
-    fn commit(&self, l: &mut Lanes<'_>, start: usize, m: usize, sc: &Scratch) {
+    /// `prepare` in steer mode: the action is the steering angle and the step starts where
+    /// the env is (no tracker, no hitch), so the pass is plain copies and one select, without
+    /// `controls`' branches. The same values as the general loop, bit for bit.
+    #[inline(always)]
+    fn prepare_steer(
+        &self,
+        l: &Lanes<'_>,
+        start: usize,
+        m: usize,
+        sc: &mut Scratch,
+        next_step: bool,
+    ) {
+        let r = start..start + m;
+        let (x, y, alpha, beta) = (
+            &l.x[r.clone()],
+            &l.y[r.clone()],
+            &l.alpha[r.clone()],
+            &l.beta[r.clone()],
+        );
+        let (phi, steps, outcome, actions) = (
+            &l.phi[r.clone()],
+            &l.steps[r.clone()],
+            &l.outcome[r.clone()],
+            &l.actions[r],
+        );
         for k in 0..m {
-            let j = start + k;
-            let (state, reward, code, obs) = if sc.special[k] == 0 {
-                let code = Outcome::ALL[sc.code[k] as usize];
-                l.keep(j, sc.steps_prev[k] + 1, code, sc.phi1[k]);
-                let obs = std::array::from_fn(|d| sc.obs1[d][k]);
-                (sc.end(k), sc.reward[k], code, obs)
-            } else {
+            let reset = next_step && outcome[k].is_done();
+            sc.x0[k] = x[k];
+            sc.y0[k] = y[k];
+            sc.alpha0[k] = alpha[k];
+            sc.beta0[k] = beta[k];
+            // An env that NextStep resets is stepped too (steering 0), and the step thrown
+            // away; its action may be anything, and is not used.
+            let theta = (actions[k].clamp(-1.0, 1.0) * MAX_ANGLE_DEG).to_radians();
+            sc.theta[k] = if reset { 0.0 } else { theta };
+            sc.phi_prev[k] = phi[k];
+            sc.steps_prev[k] = steps[k];
+            sc.reset[k] = reset as u32;
+        }
+    }
+
+    /// The scalar pass after the vectorised one: writes its results to the lanes and outputs
+    /// as if every env's step were ordinary (loops without branches), then redoes the envs it
+    /// marked (see `redo`), overwriting what was written for them.
+    #[inline(always)]
+    fn commit(&self, l: &mut Lanes<'_>, start: usize, m: usize, sc: &Scratch) {
+        {
+            let r = start..start + m;
+            let (x, y) = (&mut l.x[r.clone()], &mut l.y[r.clone()]);
+            let (alpha, beta) = (&mut l.alpha[r.clone()], &mut l.beta[r.clone()]);
+            let (steps, phi) = (&mut l.steps[r.clone()], &mut l.phi[r.clone()]);
+            let outcome = &mut l.outcome[r.clone()];
+            let out = &mut l.out;
+            let rewards = &mut out.rewards[r.clone()];
+            let (term, trunc) = (
+                &mut out.terminated[r.clone()],
+                &mut out.truncated[r.clone()],
+            );
+            let codes = &mut out.outcomes[r];
+            for k in 0..m {
+                x[k] = sc.x1[k];
+                y[k] = sc.y1[k];
+                alpha[k] = sc.alpha1[k];
+                beta[k] = sc.beta1[k];
+                steps[k] = sc.steps_prev[k] + 1;
+                phi[k] = sc.phi1[k];
+                rewards[k] = sc.reward[k];
+                let c = sc.code[k];
+                // The vectorised pass gives Running, Jackknifed, OutOfBounds or Truncated.
+                outcome[k] = if c == Outcome::Jackknifed as u32 {
+                    Outcome::Jackknifed
+                } else if c == Outcome::OutOfBounds as u32 {
+                    Outcome::OutOfBounds
+                } else if c == Outcome::Truncated as u32 {
+                    Outcome::Truncated
+                } else {
+                    Outcome::Running
+                };
+                term[k] = (c == Outcome::Jackknifed as u32) | (c == Outcome::OutOfBounds as u32);
+                trunc[k] = c == Outcome::Truncated as u32;
+                codes[k] = c as u8;
+            }
+            let obs = &mut out.obs[start * OBS_DIM..(start + m) * OBS_DIM];
+            for (k, o) in obs.chunks_exact_mut(OBS_DIM).enumerate() {
+                for (d, v) in o.iter_mut().enumerate() {
+                    *v = sc.obs1[d][k];
+                }
+            }
+        }
+        for k in 0..m {
+            if sc.special[k] != 0 {
+                let j = start + k;
                 let (state, reward, code) = self.redo(l, j, k, sc);
-                (state, reward, code, observe(self.cfg, &state))
-            };
-            l.store(j, &state, &obs, reward, code);
+                l.store(j, &state, &observe(self.cfg, &state), reward, code);
+            }
         }
     }
 
@@ -535,6 +647,7 @@ impl Shared<'_> {
     }
 
     /// The optional per-env outputs, from the lanes as the step left them.
+    #[inline(always)]
     fn write_extras(&self, l: &mut Lanes<'_>, start: usize, m: usize) {
         if let Some(sd) = l.out.state_deg.as_deref_mut() {
             for j in start..start + m {
@@ -600,6 +713,7 @@ mod tests {
                         autoreset: auto,
                         tracker: None,
                         small_asin: c.params.small_asin(),
+                        avx2: has_avx2(),
                     };
                     let mut a = Scratch::new();
                     for k in 0..BLOCK {

@@ -150,6 +150,8 @@ pub struct Batch {
     parallel_threshold: usize,
     autotune: bool,
     tuner: Tuner,
+    /// Step with the target's baseline build of the kernel even where AVX2 is there.
+    baseline_kernel: bool,
 }
 
 impl std::fmt::Debug for Batch {
@@ -218,6 +220,7 @@ impl Batch {
             parallel_threshold: PARALLEL_THRESHOLD,
             autotune: true,
             tuner: Tuner::default(),
+            baseline_kernel: false,
         })
     }
 
@@ -279,6 +282,13 @@ impl Batch {
     }
     pub fn autotune(&self) -> bool {
         self.autotune
+    }
+
+    /// On, steps run the target's baseline build of the kernel (SSE2 on x86-64) even on a
+    /// CPU with AVX2 ([`kernel_isa`] says which one runs by default). The results are the
+    /// same bits either way (tested); this is for checking that, and it is slower.
+    pub fn set_baseline_kernel(&mut self, on: bool) {
+        self.baseline_kernel = on;
     }
 
     /// Reseeds env `i`'s reset RNG with `seeds[i]`, exactly as `Episode::seed`.
@@ -424,6 +434,7 @@ impl Batch {
             autoreset: self.autoreset,
             tracker: self.tracker.as_deref(),
             small_asin: self.cfg.params.small_asin(),
+            avx2: !self.baseline_kernel && kernel::has_avx2(),
         };
         let lanes = Lanes {
             x: &mut self.x,
@@ -626,6 +637,53 @@ mod tests {
                 ..cfg()
             },
         ]
+    }
+
+    /// The AVX2 build of the kernel (where the CPU has it) and the baseline build give the
+    /// same bits: every output, every step, in every mode, model and autoreset, over several
+    /// blocks and a partial one.
+    #[test]
+    fn baseline_and_avx2_kernels_agree() {
+        let n = 3 * 64 + 17;
+        for model in [Model::Paper, Model::Kinematic] {
+            for auto in [Autoreset::NextStep, Autoreset::SameStep] {
+                for mode in [ActionMode::Steer, ActionMode::Hitch, ActionMode::Setpoint] {
+                    let c = TaskConfig { model, ..cfg() };
+                    let seeds: Vec<u64> = (0..n as u64).map(|i| 31 + 3 * i).collect();
+                    let mut runs = [true, false].map(|baseline| {
+                        let mut b = Batch::new(c, n, mode, auto, tracker(mode)).unwrap();
+                        b.seed(&seeds).unwrap();
+                        b.reset_random();
+                        b.set_baseline_kernel(baseline);
+                        (b, Buf::new(n))
+                    });
+                    let mut ends = 0;
+                    for t in 0..200 {
+                        let acts: Vec<f64> = (0..n).map(|i| action(t, i)).collect();
+                        for (b, buf) in runs.iter_mut() {
+                            b.step(&acts, buf.out()).unwrap();
+                        }
+                        let [(_, a), (_, b)] = &runs;
+                        let f32s = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                        let f64s = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                        assert_eq!(
+                            f32s(&a.obs),
+                            f32s(&b.obs),
+                            "{model:?} {mode:?} {auto:?} t {t}"
+                        );
+                        assert_eq!(f64s(&a.rew), f64s(&b.rew));
+                        assert_eq!(f64s(&a.state), f64s(&b.state));
+                        assert_eq!((&a.term, &a.trunc, &a.code), (&b.term, &b.trunc, &b.code));
+                        assert_eq!(a.steps, b.steps);
+                        assert_eq!(f32s(&a.fobs), f32s(&b.fobs));
+                        assert_eq!(f64s(&a.fstate), f64s(&b.fstate));
+                        assert_eq!(a.fsteps, b.fsteps);
+                        ends += a.code.iter().filter(|&&o| o != 0).count();
+                    }
+                    assert!(ends > 50, "too few episode ends to compare: {ends}");
+                }
+            }
+        }
     }
 
     #[test]
