@@ -418,3 +418,47 @@ def test_batch_outcome_infos():
         b.outcome_infos(np.array([0, 6], np.uint8))
     with pytest.raises(TypeError):
         b.outcome_infos(np.zeros(3, np.int64))
+
+
+def test_outcome_names_are_reused_only_when_no_one_holds_them():
+    """``outcome_infos`` refills one of its last two name arrays in place when every other
+    reference to it is gone: what a caller holds never changes, and what it wrote into, or
+    reshaped or froze, before letting go never shows up in a later step."""
+    import sys
+
+    b = TruckTrailerVectorEnv(1)._c.batch
+    rng = np.random.default_rng(3)
+    steps = [rng.integers(0, 6, size=300).astype(np.uint8) for _ in range(40)]
+    want = [[OUTCOMES[c] for c in codes] for codes in steps]
+    held = []
+    for t, codes in enumerate(steps):
+        names = b.outcome_infos(codes)[0]
+        assert names.tolist() == want[t] and names.flags.writeable and names.shape == (300,)
+        if t % 5 == 0:
+            held.append((t, names))  # kept: must stay as it was
+        elif t % 5 == 1:
+            names[:7] = "garbage"  # written into, then released
+            names[7] = held  # a foreign object, released with the array
+        elif t % 5 == 2:
+            names.shape = (3, 100)  # reshaped in place, then released
+        elif t % 5 == 3:
+            names.flags.writeable = False  # frozen, then released
+        del names
+    for t, names in held:
+        assert names.tolist() == want[t]
+    # Reuse does happen when the caller lets go (the array id comes back), and references are
+    # not leaked: the name objects' counts do not grow with the steps.
+    codes = steps[0]
+    ids = set()
+    first = b.outcome_infos(codes)[0]
+    obj = first[0]
+    del first
+    before = sys.getrefcount(obj)
+    for _ in range(50):
+        names = b.outcome_infos(codes)[0]
+        ids.add(id(names))
+        del names
+    assert sys.getrefcount(obj) == before
+    assert len(ids) <= 2
+    assert sys.getrefcount(held) == 2  # the foreign object was released by the refill
+

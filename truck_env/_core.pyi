@@ -195,9 +195,11 @@ class Batch:
     def outcome_infos(
         self, codes: npt.NDArray[np.uint8], ended_only: bool = False
     ) -> tuple[npt.NDArray[np.object_], npt.NDArray[np.bool_] | None, npt.NDArray[np.bool_] | None]:
-        """``(names, is_success, ended)`` of a step's outcome codes: the names as a fresh object
-        array (``None`` where the code is 0 with ``ended_only``), then fresh bool arrays of
-        code 1 (docked) and of a nonzero code, both ``None`` when every code is 0."""
+        """``(names, is_success, ended)`` of a step's outcome codes: the names as an object
+        array no other code holds (``None`` where the code is 0 with ``ended_only``; without
+        it, one of the last two returned, refilled in place, once every other reference to it
+        is gone), then fresh bool arrays of code 1 (docked) and of a nonzero code, both
+        ``None`` when every code is 0."""
     def states(self) -> npt.NDArray[np.float64]: ...
     def params(self) -> npt.NDArray[np.float64]:
         """Each env's rig in its current episode, (N, 3): v, cab_length, trailer_length."""

@@ -213,10 +213,11 @@ class Core:
 
     def outcome_infos(self, codes: np.ndarray, ended_only: bool = False):
         """``(names, is_success, ended)`` of a step's outcome codes, made in Rust in one pass:
-        the names as a fresh object array (``OUTCOMES[code]`` per sub-env; with
-        ``ended_only``, ``None`` where no episode ended), then fresh bool arrays of the
-        sub-envs that docked and of those whose episode ended in this step, both ``None``
-        when none did."""
+        the names as an object array that no other code holds (``OUTCOMES[code]`` per
+        sub-env; with ``ended_only``, ``None`` where no episode ended; without it, one of the
+        last two such arrays refilled in place once every reference to it is gone, so what a
+        caller keeps never changes), then fresh bool arrays of the sub-envs that docked and
+        of those whose episode ended in this step, both ``None`` when none did."""
         return self.batch.outcome_infos(codes, ended_only)
 
 

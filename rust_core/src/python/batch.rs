@@ -36,6 +36,10 @@ pub struct PyBatch {
     /// The outcome names (`OUTCOMES`) as Python strings made once: `NAME_COPIES` equal but
     /// distinct string objects per outcome code (code `c`'s at `c * NAME_COPIES..`).
     names: Vec<Py<PyAny>>,
+    /// The last two `outcome_infos` name arrays handed out (not `ended_only`): one whose
+    /// every other reference is gone is refilled in place instead of making a new one.
+    names_cache: [Option<Py<PyArray1<Py<PyAny>>>>; 2],
+    names_next: usize,
 }
 
 /// Actions as numpy holds them: float64 is stepped in place, float32 widened first.
@@ -45,6 +49,33 @@ enum Actions<'a> {
 }
 
 impl PyBatch {
+    /// A name array from `names_cache` that only the cache holds, of `n` slots, still a
+    /// writeable, C-contiguous, 1-d object array owning its data (a caller may have changed
+    /// its flags or shape while holding it).
+    fn reusable_names<'py>(
+        &self,
+        py: Python<'py>,
+        n: usize,
+    ) -> Option<Bound<'py, PyArray1<Py<PyAny>>>> {
+        self.names_cache.iter().flatten().find_map(|a| {
+            if a.get_refcnt(py) != 1 {
+                return None;
+            }
+            let a = a.bind(py);
+            // SAFETY: a live numpy array object (the cache holds a reference).
+            let raw = unsafe { &*a.as_array_ptr() };
+            let flags = numpy::npyffi::flags::NPY_ARRAY_WRITEABLE
+                | numpy::npyffi::flags::NPY_ARRAY_C_CONTIGUOUS
+                | numpy::npyffi::flags::NPY_ARRAY_OWNDATA;
+            let ok = raw.flags & flags == flags
+                && raw.base.is_null()
+                && a.ndim() == 1
+                && a.len() == n
+                && a.strides() == [std::mem::size_of::<*mut pyo3::ffi::PyObject>() as isize];
+            ok.then(|| a.clone())
+        })
+    }
+
     /// The step behind both `step` (caller-owned buffers) and `step_alloc` (new arrays), once
     /// each has checked its arguments its own way: float32 actions are widened into the
     /// scratch buffer (no allocation once it is large enough), then every env is stepped with
@@ -102,6 +133,8 @@ impl PyBatch {
             batch,
             scratch: Vec::new(),
             names,
+            names_cache: [None, None],
+            names_next: 0,
         })
     }
 
@@ -404,14 +437,21 @@ impl PyBatch {
     }
 
     /// The outcome infos of a step's `codes` (outcome codes, as `step` writes them):
-    /// `(names, is_success, ended)`. `names` is a fresh object array of the same length,
-    /// `OUTCOMES[code]` for each env, or, with `ended_only`, `None` where the code is 0
-    /// (running); `is_success` (code 1, docked) and `ended` (code not 0) are fresh bool arrays,
-    /// both `None` when no code is nonzero. All made in one pass.
+    /// `(names, is_success, ended)`. `names` is an object array of the same length that no
+    /// other code holds, `OUTCOMES[code]` for each env, or, with `ended_only`, `None` where
+    /// the code is 0 (running); `is_success` (code 1, docked) and `ended` (code not 0) are
+    /// fresh bool arrays, both `None` when no code is nonzero. All made in one pass.
+    ///
+    /// Without `ended_only`, `names` is one of the two arrays this method returned last
+    /// when every reference to it is gone (its reference count is the batch's own, so no
+    /// code can see it change), refilled in place where its slots differ (any object a
+    /// caller wrote in is replaced too); otherwise a new array. At 4096 envs this saves
+    /// about a fifth of a `steer` vector step: the slots of the episodes that did not end
+    /// keep their objects.
     #[pyo3(signature = (codes, ended_only = false))]
     #[allow(clippy::type_complexity)]
     fn outcome_infos<'py>(
-        &self,
+        &mut self,
         py: Python<'py>,
         codes: PyReadonlyArray1<'py, u8>,
         ended_only: bool,
@@ -439,13 +479,49 @@ impl PyBatch {
         // `None`; rust-numpy's `PyArray::from_slice` writes over it alike), with a pointer to
         // an object that `self` or `none` keeps alive and whose count is raised for the new
         // reference, so nothing is leaked or freed twice.
-        let names = unsafe {
-            let array = PyArray1::<Py<PyAny>>::new(py, n, false);
-            let data = array.data().cast::<*mut pyo3::ffi::PyObject>();
-            for (i, &c) in codes.iter().enumerate() {
-                let obj = table[c as usize * NAME_COPIES + i % NAME_COPIES];
-                pyo3::ffi::Py_INCREF(obj);
-                data.add(i).write(obj);
+        let reuse = if ended_only {
+            None
+        } else {
+            self.reusable_names(py, n)
+        };
+        let names = if let Some(array) = reuse {
+            // SAFETY: `reusable_names` checked that no other reference to `array` exists, that
+            // it is a writeable, C-contiguous, 1-d object array of `n` slots owning its data;
+            // each slot holds a valid reference (numpy keeps object arrays so), which is
+            // replaced by a new reference to an object `self` or `none` keeps alive, and the
+            // old one released after the loop (a release may run arbitrary code).
+            unsafe {
+                let data = array.data().cast::<*mut pyo3::ffi::PyObject>();
+                let mut old = Vec::new();
+                for (i, &c) in codes.iter().enumerate() {
+                    let obj = table[c as usize * NAME_COPIES + i % NAME_COPIES];
+                    let have = data.add(i).read();
+                    if have != obj {
+                        pyo3::ffi::Py_INCREF(obj);
+                        data.add(i).write(obj);
+                        old.push(have);
+                    }
+                }
+                for o in old {
+                    pyo3::ffi::Py_XDECREF(o);
+                }
+            }
+            array
+        } else {
+            // SAFETY: see the comment above this block.
+            let array = unsafe {
+                let array = PyArray1::<Py<PyAny>>::new(py, n, false);
+                let data = array.data().cast::<*mut pyo3::ffi::PyObject>();
+                for (i, &c) in codes.iter().enumerate() {
+                    let obj = table[c as usize * NAME_COPIES + i % NAME_COPIES];
+                    pyo3::ffi::Py_INCREF(obj);
+                    data.add(i).write(obj);
+                }
+                array
+            };
+            if !ended_only {
+                self.names_cache[self.names_next] = Some(array.clone().unbind());
+                self.names_next ^= 1;
             }
             array
         };
