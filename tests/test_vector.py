@@ -461,4 +461,3 @@ def test_outcome_names_are_reused_only_when_no_one_holds_them():
     assert sys.getrefcount(obj) == before
     assert len(ids) <= 2
     assert sys.getrefcount(held) == 2  # the foreign object was released by the refill
-
