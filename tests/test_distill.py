@@ -73,6 +73,15 @@ def test_tiny_dagger_run_loads_with_ppo_and_repeats(tmp_path):
     assert not np.array_equal(a, c)
 
 
+def test_coached_dagger_runs_and_repeats(tmp_path):
+    cfg = _config(tmp_path)
+    cfg["hyperparams"]["coach"] = True
+    a = train(cfg, out=tmp_path / "a")
+    b = train(cfg, out=tmp_path / "b")
+    assert a["evaluations"][1]["samples"] > 600
+    assert [e["loss"] for e in a["evaluations"]] == [e["loss"] for e in b["evaluations"]]
+
+
 def test_finetune_follows_the_iterates_and_counts_its_steps(tmp_path):
     from stable_baselines3 import PPO
 
@@ -119,6 +128,10 @@ def test_dagger_loads_as_ppo_in_the_evaluator(tmp_path):
         ({"log_std": float("nan")}, "log_std must be a finite number"),
         ({"gamma": 0.99}, r"unknown DAgger \[hyperparams\] \['gamma'\]"),
         ({"policy_kwargs": [64]}, "policy_kwargs must be a table"),
+        ({"coach": 1}, "coach must be true or false"),
+        ({"coach": "yes"}, "coach must be true or false"),
+        ({"coach_margin": 1.5}, r"coach_margin must be a number in \[0, 1\]"),
+        ({"coach_margin": True}, r"coach_margin must be a number in \[0, 1\]"),
     ],
 )
 def test_bad_dagger_hyperparams_name_the_key(hp, match):

@@ -298,3 +298,27 @@ def test_certify_bad_input_is_one_line_and_exit_2(args, message, tmp_path, capsy
     assert cli.main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
+
+
+def test_coached_labels_follow_the_learner_and_check_their_input():
+    p = PlannerPolicy("steer")
+    env = TruckTrailerEnv(action_mode="steer")
+    obs = np.stack([env.reset(options={"state": s})[0] for s in PAPER.cases[:4]])
+    lo, c_lo = p.coach(obs, np.full(len(obs), -1.0))
+    hi, c_hi = p.coach(obs, np.full((len(obs), 1), 1.0))
+    assert lo.shape == hi.shape == (len(obs), 1) and lo.dtype == np.float32
+    assert c_lo.dtype == bool and c_lo.all() and c_hi.all()  # the laws dock the paper starts
+    assert np.all(lo <= hi) and np.any(lo < hi)
+    # A learner already on a docking law's action is told to keep it.
+    again, _ = p.coach(obs, lo)
+    assert again.tobytes() == lo.tobytes()
+    # No law docks with a margin of 1: a full plan's first action, as predict gives.
+    full, coached = p.coach(obs, lo, min_margin=1.0)
+    p.reset()
+    assert not coached.any() and full.tobytes() == p.predict(obs)[0].tobytes()
+    with pytest.raises(ValueError, match=f"near must have {len(obs)} rows"):
+        p.coach(obs, np.zeros(len(obs) + 1))
+    with pytest.raises(ValueError, match="min_margin"):
+        p.coach(obs, lo, min_margin=2.0)
+    with pytest.raises(ValueError, match="observation must have shape"):
+        p.coach(obs[:, :3], lo)

@@ -204,6 +204,25 @@ class PlannerPolicy:
         ``(actions, outcome, value, rollouts)``."""
         return self._core.plan(tuple(float(v) for v in state), max_steps)
 
+    def coach(self, observation, near, min_margin: float = 0.0):
+        """Coached labels (He, Daume and Eisner, 2012) for a learner acting ``near`` at
+        ``observation`` ((n, 4); ``near`` (n,) or (n, 1)): per row, the first action of the
+        guidance law whose rollout from there docks (with a margin of at least ``min_margin``
+        in [0, 1], as in a plan's value ``1 + margin``) and whose first action is nearest the
+        learner's; a row where none does gets the first action of a full plan. Returns
+        ``(actions (n, 1) float32, coached (n,) bool)``; the plans ``predict`` follows are
+        untouched."""
+        obs = np.ascontiguousarray(np.asarray(observation, dtype=np.float32))
+        if obs.ndim != 2 or obs.shape[1] != 4:
+            raise ValueError(f"observation must have shape (n, 4), got {obs.shape}")
+        near = np.ascontiguousarray(np.asarray(near, dtype=np.float32).reshape(-1, 1))
+        if len(near) != len(obs):
+            raise ValueError(f"near must have {len(obs)} rows, got {len(near)}")
+        m = min_margin
+        if isinstance(m, bool) or not isinstance(m, int | float) or not 0.0 <= m <= 1.0:
+            raise ValueError(f"invalid min_margin = {m!r}: allowed a number in [0, 1]")
+        return self._core.coach(obs, near, float(m))
+
     def reset(self) -> None:
         """Forgets the plans being followed."""
         self._core.reset()

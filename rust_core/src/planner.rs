@@ -413,6 +413,39 @@ impl Planner {
         }
     }
 
+    /// A **coached** first action from `s` (He, Daume and Eisner, 2012): among the laws whose
+    /// rollout from `s` docks with a margin of at least `min_margin` (`value >= 1 +
+    /// min_margin`), the one whose first action is nearest `near` (the learner's own action
+    /// there; ties by value, then by index); with none, the first action of [`Planner::plan`].
+    /// Returns the action (quantised) and whether it was coached.
+    pub fn coach(&self, s: &State, near: f64, min_margin: f64, max_steps: u32) -> (f64, bool) {
+        let mut best: Option<(f64, f64, f64)> = None; // (distance, -value, action)
+        for i in 0..self.laws.len() {
+            let r = self.rollout(s, &[], i, max_steps, None);
+            if r.outcome != Outcome::Docked || r.value < 1.0 + min_margin {
+                continue;
+            }
+            let a = self.action(&[], i, 0, s);
+            let key = ((a - near).abs(), -r.value, a);
+            let better = match best {
+                None => true,
+                Some(b) => key.0 < b.0 || (key.0 == b.0 && key.1 < b.1),
+            };
+            if better {
+                best = Some(key);
+            }
+        }
+        if let Some((_, _, a)) = best {
+            return (a, true);
+        }
+        let plan = self.plan(s, max_steps);
+        let a = match plan.actions.first() {
+            Some(&a) => a,
+            None => self.action(&plan.prefix, plan.law, 0, s),
+        };
+        (a, false)
+    }
+
     /// The laws that continue an opening: the best of the first pass, then a fixed spread
     /// (the cascade and gentle to aggressive linear laws), without repeats.
     fn continuations(&self, order: &[usize]) -> Vec<usize> {
@@ -737,6 +770,44 @@ mod tests {
         let plan = p.plan(&s, 1000);
         assert!(laws_alone || !plan.prefix.is_empty() || plan.outcome == Outcome::Docked);
         assert_eq!(plan.outcome, Outcome::Docked, "{plan:?}");
+    }
+
+    #[test]
+    fn coached_actions_are_nearest_docking_laws_and_fall_back_to_the_plan() {
+        let p = planner(Model::Paper, ActionMode::Steer, Tolerance::STANDARD);
+        let s = p.config().initial_state(-60.0, 120.0, 30.0, 0.0).unwrap();
+        let m = p.config().max_steps;
+        let docking: Vec<f64> = (0..p.laws().len())
+            .filter(|&i| p.rollout(&s, &[], i, m, None).outcome == Outcome::Docked)
+            .map(|i| p.action(&[], i, 0, &s))
+            .collect();
+        assert!(docking.len() > 1);
+        let (lo, hi) = docking
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &a| {
+                (l.min(a), h.max(a))
+            });
+        assert!(lo < hi, "the docking laws' first actions differ");
+        // Near either extreme the coach picks that extreme; near any docking action, itself.
+        assert_eq!(p.coach(&s, -1.0, 0.0, m), (lo, true));
+        assert_eq!(p.coach(&s, 1.0, 0.0, m), (hi, true));
+        for &a in &docking {
+            assert_eq!(p.coach(&s, a, 0.0, m), (a, true));
+        }
+        // The chosen law docks from the state when followed.
+        let (a, _) = p.coach(&s, 0.3, 0.0, m);
+        assert!(docking.contains(&a));
+        // No law docks with a margin above 1: the plan's first action.
+        let plan = p.plan(&s, m);
+        assert_eq!(p.coach(&s, 0.3, 1.5, m), (plan.actions[0], false));
+        // A start only the CEM stage docks: the plan's first action too.
+        let hard = p.config().initial_state(97.0, 60.0, -60.0, 10.0).unwrap();
+        let any = (0..p.laws().len())
+            .any(|i| p.rollout(&hard, &[], i, m, None).outcome == Outcome::Docked);
+        if !any {
+            let plan = p.plan(&hard, m);
+            assert_eq!(p.coach(&hard, 0.0, 0.0, m), (plan.actions[0], false));
+        }
     }
 
     #[test]

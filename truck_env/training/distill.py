@@ -6,9 +6,12 @@ records its actions: behaviour cloning. Every later iteration rolls the current 
 (its deterministic action) and, at each step, labels a random ``label_frac`` of the rows with
 a fresh planner search from the observed state (``reset()`` first, so the label is a function
 of the state alone: a plan rarely survives the student's deviation); the pairs join the data
-and the actor's mean is refitted (a warm start). Each iteration's student is evaluated on the
-config's ``[eval]`` suites (seed 12345, as every SB3 run is) and the best, by their mean, is
-``best_model.zip``.
+and the actor's mean is refitted (a warm start). With ``coach = true`` a label is instead
+coached (He, Daume and Eisner, 2012; ``PlannerPolicy.coach``): the first action of the guidance
+law nearest the student's own action among those whose rollout docks from the state (with a
+margin of at least ``coach_margin``), else the full plan's. Each iteration's student is
+evaluated on the config's ``[eval]`` suites (seed 12345, as every SB3 run is) and the best, by
+their mean, is ``best_model.zip``.
 
 The budget, in env steps: ``bc_timesteps`` for behaviour cloning (the planner's steps are
 cheap), ``dagger_timesteps`` for each DAgger iteration (each labelled step is a planner
@@ -50,6 +53,8 @@ DEFAULTS: dict[str, Any] = {
     "learning_rate": 1e-3,  # decays linearly to a tenth within each refit
     "log_std": -3.0,
     "planner_budget": 20000,  # the planner's CEM rollouts per search
+    "coach": False,  # DAgger labels: the docking law nearest the student's action
+    "coach_margin": 0.0,  # coached laws must dock with at least this margin
     "policy_kwargs": {"net_arch": [64, 64]},
     "finetune_timesteps": 0,  # PPO after DAgger (0: none)
     "finetune_envs": 16,
@@ -93,7 +98,7 @@ def dagger_hyperparams(hp: dict[str, Any], where: str = "config") -> dict[str, A
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int) or v < 0:
             raise ValueError(f"{where}: [hyperparams] {k} must be an integer >= 0, got {v!r}")
-    for k in ("random_fraction", "label_frac", "dagger_weight"):
+    for k in ("random_fraction", "label_frac", "dagger_weight", "coach_margin"):
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= v <= 1.0:
             raise ValueError(f"{where}: [hyperparams] {k} must be a number in [0, 1], got {v!r}")
@@ -101,6 +106,9 @@ def dagger_hyperparams(hp: dict[str, Any], where: str = "config") -> dict[str, A
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
             raise ValueError(f"{where}: [hyperparams] {k} must be a finite number, got {v!r}")
+    if not isinstance(out["coach"], bool):
+        v = out["coach"]
+        raise ValueError(f"{where}: [hyperparams] coach must be true or false, got {v!r}")
     if out["learning_rate"] <= 0:
         raise ValueError(f"{where}: [hyperparams] learning_rate must be > 0")
     if not isinstance(out["policy_kwargs"], dict):
@@ -165,7 +173,8 @@ def collect(env_cfg, hp, planner, student, steps: int, seed: int, iteration: int
     """One iteration's pairs (observations, planner actions) from ``steps`` steps of every
     row, and the acting policy's (docked, episodes). ``student=None``: the planner acts and
     every observation is labelled (it follows its plans, so this is cheap); else the student
-    acts and a random ``label_frac`` of the rows is labelled each step by a fresh search."""
+    acts and a random ``label_frac`` of the rows is labelled each step by a fresh search (or a
+    coached label, ``coach``)."""
     from truck_env.integrations.sb3 import TruckTrailerVecEnv
 
     obs_all, act_all = [], []
@@ -182,12 +191,15 @@ def collect(env_cfg, hp, planner, student, steps: int, seed: int, iteration: int
                 act_all.append(np.reshape(action, (n, -1)).copy())
             else:
                 rows = np.flatnonzero(rng.random(n) < hp["label_frac"])
-                if len(rows):
+                action = student(obs)
+                if len(rows) and hp["coach"]:
+                    label, _ = planner.coach(obs[rows], action[rows], hp["coach_margin"])
+                elif len(rows):
                     planner.reset()
                     label, _ = planner.predict(obs[rows])
+                if len(rows):
                     obs_all.append(obs[rows].copy())
                     act_all.append(np.reshape(label, (len(rows), -1)).copy())
-                action = student(obs)
             obs, _, dones, infos = env.step(np.asarray(action, dtype=np.float32).reshape(n, 1))
             for i in np.flatnonzero(dones):
                 episodes += 1

@@ -29,6 +29,9 @@ pub struct PyPlanner {
 /// `(steps, cell_alpha_deg, cell_beta_deg, piece_deg)` of a value table, from Python.
 type PySpec = (u32, f64, f64, f64);
 
+/// Coached actions (n, 1) and whether each row was coached (n,).
+type CoachTuple<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<bool>>);
+
 type PlanTuple<'py> = (Bound<'py, PyArray1<f64>>, &'static str, f64, u64);
 
 fn plan_tuple<'py>(py: Python<'py>, p: Plan) -> PlanTuple<'py> {
@@ -214,6 +217,68 @@ impl PyPlanner {
         let out = py.detach(|| f.act(&states));
         let out: Vec<f32> = out.into_iter().map(|v| v as f32).collect();
         PyArray1::from_vec(py, out).reshape([n, 1])
+    }
+
+    /// Coached labels (`crate::planner::Planner::coach`): for observations (n, 4) float32
+    /// and the learner's actions `near` (n, 1) float32 there, the first action (n, 1) float32
+    /// of the docking law (margin at least `min_margin`) nearest the learner's, else of a full
+    /// plan, and whether each row was coached, (n,) bool. Rows in parallel; the plans being
+    /// followed are untouched.
+    #[pyo3(signature = (obs, near, min_margin = 0.0))]
+    fn coach<'py>(
+        &self,
+        py: Python<'py>,
+        obs: PyReadonlyArray2<'py, f32>,
+        near: PyReadonlyArray2<'py, f32>,
+        min_margin: f64,
+    ) -> PyResult<CoachTuple<'py>> {
+        let a = obs.as_array();
+        let b = near.as_array();
+        if a.shape()[1] != OBS_DIM {
+            return Err(PyValueError::new_err(format!(
+                "observations must have shape (n, {OBS_DIM}), got {}",
+                py_shape(a.shape())
+            )));
+        }
+        let n = a.shape()[0];
+        if b.shape() != [n, 1] {
+            return Err(PyValueError::new_err(format!(
+                "near must have shape ({n}, 1), got {}",
+                py_shape(b.shape())
+            )));
+        }
+        if a.iter().chain(b.iter()).any(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(
+                "observations and near must be finite",
+            ));
+        }
+        if !min_margin.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "invalid min_margin = {min_margin}: allowed a finite number"
+            )));
+        }
+        let rows: Vec<(State, f64)> = a
+            .rows()
+            .into_iter()
+            .zip(b.iter())
+            .map(|(r, &v)| {
+                let s = self.follower.state_of(&[r[0], r[1], r[2], r[3]]);
+                (s, (v as f64).clamp(-1.0, 1.0))
+            })
+            .collect();
+        let p = self.planner();
+        let m = p.config().max_steps;
+        let out: Vec<(f64, bool)> = py.detach(|| {
+            rows.par_iter()
+                .map(|(s, v)| p.coach(s, *v, min_margin, m))
+                .collect()
+        });
+        let acts: Vec<f32> = out.iter().map(|&(v, _)| v as f32).collect();
+        let coached: Vec<bool> = out.iter().map(|&(_, c)| c).collect();
+        Ok((
+            PyArray1::from_vec(py, acts).reshape([n, 1])?,
+            PyArray1::from_vec(py, coached),
+        ))
     }
 
     /// Whole episodes in Rust, one from every case (`cases`, (n, 4), degrees) of an env under
