@@ -276,6 +276,15 @@ class Planner:
         self, states: npt.NDArray[np.float64], max_steps: int | None = None
     ) -> list[tuple[npt.NDArray[np.float64], str, float, int]]: ...
     def act(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
+    def coach(
+        self,
+        obs: npt.NDArray[np.float32],
+        near: npt.NDArray[np.float32],
+        min_margin: float = 0.0,
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
+        """Coached labels: per row of ``obs`` (n, 4), the first action (n, 1) of the docking
+        law (margin at least ``min_margin``) nearest the learner's ``near`` (n, 1), else of a
+        full plan; and whether each row was coached, (n,)."""
     def run_episodes(
         self,
         config: TaskConfig,
