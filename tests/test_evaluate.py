@@ -132,6 +132,29 @@ def test_suite_file_missing(tmp_path):
         load_suite_file(tmp_path / "none.csv")
 
 
+def test_gc_paused_restores_the_collector_and_describe_lists_the_cases():
+    import gc
+
+    from truck_env.evaluation.suites import gc_paused
+
+    assert gc.isenabled()
+    with pytest.raises(RuntimeError), gc_paused():
+        assert not gc.isenabled()
+        raise RuntimeError("inside")
+    assert gc.isenabled()  # restored on an error
+    gc.disable()
+    try:
+        with gc_paused():
+            pass
+        assert not gc.isenabled()  # a collector the caller paused stays paused
+    finally:
+        gc.enable()
+    suite = make_suite("random", episodes=7, seed=3)
+    d = suite.describe()
+    assert gc.isenabled()
+    assert d["n"] == 7 and d["cases"] == suite.cases.tolist()
+
+
 def test_validate_state_limits():
     assert validate_state((100, 300, -180, 90)) == (100, 300, -180, 90)
     for bad in [(0, 100, 0, float("nan")), (0, 301, 0, 0), (-100.5, 10, 0, 0), (0, 1, 0)]:

@@ -71,7 +71,6 @@ against them here.)
 
 from __future__ import annotations
 
-import gc
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -95,7 +94,7 @@ from truck_env.env import TruckTrailerEnv
 from truck_env.evaluation.policy import Policy
 from truck_env.evaluation.report import SCHEMA
 from truck_env.evaluation.stats import compare, summarize
-from truck_env.evaluation.suites import Suite
+from truck_env.evaluation.suites import Suite, gc_paused
 from truck_env.vector import TruckTrailerVectorEnv, core_seeds
 
 _CODE = {name: code for code, name in enumerate(OUTCOMES)}
@@ -144,9 +143,7 @@ def _records(cases, codes, steps, final, path_length) -> list[dict[str, Any]]:
     )
     # The records hold no reference cycles: the cyclic collector, which would otherwise run
     # over every new dict many times, is paused while they are made (half the time).
-    paused = gc.isenabled()
-    gc.disable()
-    try:
+    with gc_paused():
         return _core.episode_records(
             cases,
             np.ascontiguousarray(codes, dtype=np.uint8),
@@ -155,9 +152,6 @@ def _records(cases, codes, steps, final, path_length) -> list[dict[str, Any]]:
             np.ascontiguousarray(path_length, dtype=np.float64),
             straight,
         )
-    finally:
-        if paused:
-            gc.enable()
 
 
 def run_episodes(

@@ -32,10 +32,13 @@ Every state must lie in the workspace: ``|x| <= 100``, ``0 < y <= 300``, ``|alph
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import gc
 import io
 import itertools
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,6 +60,24 @@ PAPER_CASES = ((80.0, 180.0, 60.0, 30.0), (-40.0, 170.0, 20.0, 15.0), (-60.0, 12
 GRID_X = tuple(float(x) for x in range(-80, 81, 20))
 GRID_Y = (100.0, 150.0, 200.0)
 GRID_ALPHA = (-60.0, -30.0, 0.0, 30.0, 60.0)
+
+
+@contextlib.contextmanager
+def gc_paused() -> Iterator[None]:
+    """Pauses the cyclic garbage collector for what is built inside (many new lists or dicts
+    with no reference cycles, such as a suite's cases as lists or the episode records): each
+    allocation burst would otherwise start collections over every tracked object alive,
+    the records of a large evaluation included (0.5 s of a 100k-case report). Restores the
+    collector's previous state, also on an error."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if paused:
+            gc.enable()
+
+
 # The core's reset boxes: (x, y, alpha, beta) ranges; random is the env's reset distribution.
 RANDOM_BOUNDS = _core.RESET_RANGES["random"]
 HARD_BOUNDS = _core.RESET_RANGES["hard"]
@@ -76,12 +97,14 @@ class Suite:
 
     def describe(self) -> dict[str, Any]:
         """The suite as the JSON report lists it (its cases included)."""
+        with gc_paused():  # 4 x n floats in n lists, no cycles
+            cases = np.asarray(self.cases, dtype=np.float64).tolist()
         return {
             "name": self.name,
             "version": self.version,
             "params": dict(self.params),
             "n": len(self),
-            "cases": np.asarray(self.cases, dtype=np.float64).tolist(),
+            "cases": cases,
         }
 
 
