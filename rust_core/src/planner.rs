@@ -380,6 +380,12 @@ impl Planner {
         let first: Vec<Rollout> = (0..self.laws.len())
             .map(|i| self.rollout(s, &[], i, max_steps, None))
             .collect();
+        self.plan_after(s, max_steps, &first)
+    }
+
+    /// [`Planner::plan`] after its first pass: `first[i]` is law `i`'s rollout from `s`
+    /// (what [`Planner::coach`] has already rolled out when it falls back to a plan).
+    fn plan_after(&self, s: &State, max_steps: u32, first: &[Rollout]) -> Plan {
         let mut rollouts = first.len() as u64;
         let mut order: Vec<usize> = (0..first.len()).collect();
         // Best first; ties by index (a stable sort).
@@ -420,8 +426,10 @@ impl Planner {
     /// Returns the action (quantised) and whether it was coached.
     pub fn coach(&self, s: &State, near: f64, min_margin: f64, max_steps: u32) -> (f64, bool) {
         let mut best: Option<(f64, f64, f64)> = None; // (distance, -value, action)
-        for i in 0..self.laws.len() {
-            let r = self.rollout(s, &[], i, max_steps, None);
+        let first: Vec<Rollout> = (0..self.laws.len())
+            .map(|i| self.rollout(s, &[], i, max_steps, None))
+            .collect();
+        for (i, r) in first.iter().enumerate() {
             if r.outcome != Outcome::Docked || r.value < 1.0 + min_margin {
                 continue;
             }
@@ -438,7 +446,8 @@ impl Planner {
         if let Some((_, _, a)) = best {
             return (a, true);
         }
-        let plan = self.plan(s, max_steps);
+        // No law docks: the plan's first action, its first pass being the one just made.
+        let plan = self.plan_after(s, max_steps, &first);
         let a = match plan.actions.first() {
             Some(&a) => a,
             None => self.action(&plan.prefix, plan.law, 0, s),
