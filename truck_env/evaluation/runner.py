@@ -43,9 +43,9 @@ The report's ``config`` names the perturbations in force (``params``, ``obs_nois
 ``case`` (index), ``start`` ``[x, y, alpha, beta]``, ``outcome`` (docked, missed, jackknifed,
 out_of_bounds, truncated), ``steps``, ``final`` ``[x, y, alpha, beta]`` (the env's ``info``
 at the end: for docked and missed, the crossing of the dock line), ``path_length`` (sum of the
-trailer rear's step distances), ``path_ratio`` (``path_length / hypot(x0, y0)``: path length
-over the straight-line distance from the start to the dock, Kong and Kosko's "trajectory
-error"), ``docking_error``.
+trailer rear's step distances, ``sqrt(dx^2 + dy^2)``), ``path_ratio`` (``path_length /
+hypot(x0, y0)``: path length over the straight-line distance from the start to the dock,
+Kong and Kosko's "trajectory error"), ``docking_error``.
 
 **Docking error** is Kong and Kosko's (1992, "Adaptive fuzzy systems for backing up a
 truck-and-trailer"; Kosko, *Neural Networks and Fuzzy Systems*, ch. 9): the Euclidean distance
@@ -235,7 +235,8 @@ def _run_vector(policy, cases, kw, record_paths, bar, seeds):
         actions[live] = _actions(policy, obs[live])
         obs, _, term, trunc, inf = env.step(actions)
         nx, ny = inf["x"], inf["y"]
-        path[live] += np.hypot(nx - x, ny - y)[live]
+        dx, dy = nx - x, ny - y  # sqrt(dx^2 + dy^2), as every runner: the same bits
+        path[live] += np.sqrt(dx * dx + dy * dy)[live]
         x, y = nx.copy(), ny.copy()
         if traj is not None:
             traj.append(np.column_stack([x, y]))
@@ -293,8 +294,9 @@ def _run_single(policy, cases, kw, record_paths, bar, seeds):
             o, _, term, trunc, info = envs[i].step(acts[j])
             obs[i] = o
             px, py = pos[i][-1]
-            # np.hypot (libm), as the vector and fused runners: the same path lengths, bit for bit
-            length[i] += float(np.hypot(info["x"] - px, info["y"] - py))
+            # sqrt(dx^2 + dy^2), as the vector and fused runners: the same path lengths, bit for bit
+            dx, dy = float(info["x"]) - px, float(info["y"]) - py
+            length[i] += math.sqrt(dx * dx + dy * dy)
             pos[i].append((info["x"], info["y"]))
             if term or trunc:
                 codes[i], steps[i] = _CODE[info["outcome"]], info["steps"]

@@ -6,7 +6,7 @@
 //! each step the policy acts on every running env's observation (an env whose episode ended
 //! gets the action 0, as the Python runner gives it, and its later steps are ignored), the
 //! batch steps (its vectorised kernel and threads), and each running env's rear path grows by
-//! `hypot(dx, dy)` of its step. An episode's record is taken at the step it ends. When a
+//! `sqrt(dx^2 + dy^2)` of its step ([`step_length`]). An episode's record is taken at the step it ends. When a
 //! quarter of the batch has ended, the ended envs are dropped from it ([`Batch::retain`]),
 //! which changes no running env's arithmetic: the records are those of the per-step runner,
 //! bit for bit.
@@ -31,11 +31,21 @@ pub struct EpisodeRecord {
     /// The state it ended in, `(x, y, alpha_deg, beta_deg)` (for docked and missed: the
     /// dock-line crossing).
     pub final_deg: [f64; 4],
-    /// The sum over its steps of the rear's step distance, `hypot(dx, dy)`, in step order.
+    /// The sum over its steps of the rear's step distance, [`step_length`], in step order.
     pub path_length: f64,
     /// With `record_paths`: the rear's positions `(x, y)`, the start and then one per step
     /// (`steps + 1` points); empty otherwise.
     pub path: Vec<(f64, f64)>,
+}
+
+/// The rear's distance over one step, `sqrt(dx * dx + dy * dy)`: no overflow or underflow
+/// is possible at step sizes, and it is the one expression every runner computes alike
+/// (numpy's and Python's floats round each operation as Rust does, with no fused
+/// multiply-add), so the path lengths agree bit for bit; libm's `hypot` cost a twentieth of
+/// a fused evaluation.
+#[inline(always)]
+pub fn step_length(dx: f64, dy: f64) -> f64 {
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// Envs per rayon task when the policy's actions are computed on threads.
@@ -298,7 +308,7 @@ where
                 continue;
             }
             let (nx, ny) = (state[4 * k], state[4 * k + 1]);
-            length[k] += (nx - px[k]).hypot(ny - py[k]);
+            length[k] += step_length(nx - px[k], ny - py[k]);
             px[k] = nx;
             py[k] = ny;
             if record_paths {
@@ -421,7 +431,7 @@ mod tests {
                 if recs[i].is_some() {
                     continue;
                 }
-                len[i] += (st[4 * i] - prev[4 * i]).hypot(st[4 * i + 1] - prev[4 * i + 1]);
+                len[i] += step_length(st[4 * i] - prev[4 * i], st[4 * i + 1] - prev[4 * i + 1]);
                 paths[i].push((st[4 * i], st[4 * i + 1]));
                 if te[i] || tr[i] {
                     recs[i] = Some(EpisodeRecord {
