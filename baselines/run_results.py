@@ -409,6 +409,20 @@ def _targets(runs: list[dict], shipped: dict, comparisons: dict, ceil: dict) -> 
         lines.append("- shipped setpoint kinematic within 0.02 of the paper agent: "
                      + ", ".join(f"`{s}` {v:+.3f}" for s, v in d.items())
                      + f": {ok(all(v >= -0.02 for v in d.values()))}")  # fmt: skip
+    ce = ceil.get(("kinematic", "setpoint", "hard"))
+    if "setpoint kinematic" in metrics and ce is not None:
+        # The other reading of "the kinematic model within 0.02 of those": of the setpoint
+        # targets themselves (hard within 0.035 of its own ceiling, strict >= 0.97, ...).
+        # Four decimals: on 2000 cases a rate is a multiple of 0.0005, and the bar is
+        # inclusive ("within"), up to rounding (1e-9).
+        k = {s: metrics["setpoint kinematic"][s]["success_rate"] for s, *_ in SUITES}
+        lines.append(
+            f"- shipped setpoint kinematic within 0.02 of the setpoint targets: `hard` "
+            f"{k['hard']:.4f} >= {ce - 0.035:.4f} (its ceiling {ce:.4f} - 0.015 - 0.02): "
+            f"{ok(k['hard'] >= ce - 0.035 - 1e-9)}; `random` strict {k['random strict']:.3f} >= "
+            f"0.97: {ok(k['random strict'] >= 0.97)}; grid and `random` >= 0.98: "
+            f"{ok(min(k['grid'], k['random']) >= 0.98)}"
+        )
     rows = [c for c in comparisons.get("residual paper", []) if c["baseline"] == "flc-t"]
     if rows:
         below = [c["suite"] for c in rows if c["success_diff"] < 0 and c["significant"]]
