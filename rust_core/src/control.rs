@@ -336,6 +336,39 @@ impl FuzzyObsPolicy {
         };
         (deg / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32
     }
+
+    /// [`FuzzyObsPolicy::act`] for a block: `obs` holds one observation per slot (4 values
+    /// each), `live` which slots to act on; `out[i]` gets slot `i`'s action (as `f64`, the
+    /// `f32` value `act` gives), 0 for a slot that is not live. FLC_T runs over the block
+    /// first and FLC_C after it, so no slot's FLC_C waits on its own FLC_T and the processor
+    /// overlaps the slots' calls; the arithmetic per slot is `act`'s, so are the bits.
+    ///
+    /// # Panics
+    /// If `obs.len() != 4 * out.len()` or `live.len() != out.len()`.
+    pub fn act_block(&self, obs: &[f32], live: &[bool], out: &mut [f64], output: PolicyOutput) {
+        assert_eq!(obs.len(), 4 * out.len(), "act_block: obs and out lengths");
+        assert_eq!(live.len(), out.len(), "act_block: live and out lengths");
+        // Pass 1: beta' in degrees (0 for the slots not acted on).
+        for ((o, r), &l) in out.iter_mut().zip(obs.chunks_exact(4)).zip(live) {
+            *o = if l {
+                self.flc_t
+                    .beta_ref_deg(r[0] as f64 * self.x_limit, r[2] as f64 * 180.0)
+            } else {
+                0.0
+            };
+        }
+        // Pass 2: the action, from beta' (and for theta, FLC_C of the hitch error).
+        for ((o, r), &l) in out.iter_mut().zip(obs.chunks_exact(4)).zip(live) {
+            if !l {
+                continue;
+            }
+            let deg = match output {
+                PolicyOutput::Theta => self.flc_c.theta_deg(*o - r[3] as f64 * self.jackknife),
+                PolicyOutput::Beta => *o,
+            };
+            *o = (deg / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32 as f64;
+        }
+    }
 }
 
 /// The inner loop for `mode`: FLC_C (the default one, or the one read from `flc_c_fll` if
@@ -383,6 +416,41 @@ mod tests {
         assert!(FlcT::new(default_flc_c()).is_err());
         assert!(FlcC::new(default_flc_t()).is_err());
         assert!(Cascade::new(default_flc_t(), default_flc_c()).is_ok());
+    }
+
+    /// The block form gives `act`'s bits slot for slot, in both outputs, and 0 for the
+    /// slots it does not act on (observations past the normalised range included).
+    #[test]
+    fn act_block_is_act_slot_for_slot() {
+        let p = FuzzyObsPolicy {
+            flc_t: FlcT::default(),
+            flc_c: FlcC::default(),
+            x_limit: 100.0,
+            jackknife: 90.0,
+        };
+        let n = 257;
+        let mut s: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut u = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 40) as f32 / (1u32 << 24) as f32 * 2.6 - 1.3
+        };
+        let obs: Vec<f32> = (0..4 * n).map(|_| u()).collect();
+        let live: Vec<bool> = (0..n).map(|i| i % 5 != 3).collect();
+        for output in [PolicyOutput::Theta, PolicyOutput::Beta] {
+            let mut out = vec![f64::NAN; n];
+            p.act_block(&obs, &live, &mut out, output);
+            for i in 0..n {
+                let o = [obs[4 * i], obs[4 * i + 1], obs[4 * i + 2], obs[4 * i + 3]];
+                let want = if live[i] {
+                    p.act(&o, output) as f64
+                } else {
+                    0.0
+                };
+                assert_eq!(out[i].to_bits(), want.to_bits(), "slot {i}, {output:?}");
+            }
+        }
     }
 
     #[test]

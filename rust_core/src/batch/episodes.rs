@@ -110,6 +110,49 @@ pub fn run_episodes_seeded<P>(
 where
     P: Fn(&[f32; OBS_DIM]) -> f64 + Sync,
 {
+    let per_env = |obs: &[f32], live: &[bool], actions: &mut [f64]| {
+        for ((a, o), &l) in actions.iter_mut().zip(obs.chunks_exact(OBS_DIM)).zip(live) {
+            *a = if l {
+                policy(&[o[0], o[1], o[2], o[3]])
+            } else {
+                0.0
+            };
+        }
+    };
+    run_episodes_blocks(
+        cfg,
+        mode,
+        tracker,
+        per_env,
+        cases_deg,
+        seeds,
+        record_paths,
+        parallel_threshold,
+    )
+}
+
+/// [`run_episodes_seeded`] with a stateless **block** policy: `policy(obs, live, actions)`
+/// gets the observations of consecutive batch slots (`OBS_DIM` values each), which of them
+/// still run, and writes one action per slot (0 for an ended one, as the per-step runner
+/// gives it). It may be called on any split of the slots, on several threads, so a slot's
+/// action must depend on its observation only: then the records are those of the per-env
+/// policy that computes the same, bit for bit. For policies that are cheaper a block at a
+/// time (the fuzzy cascade evaluates FLC_T over the block, then FLC_C: two short
+/// dependency chains per slot instead of one long one).
+#[allow(clippy::too_many_arguments)]
+pub fn run_episodes_blocks<B>(
+    cfg: TaskConfig,
+    mode: ActionMode,
+    tracker: Option<Arc<dyn SetpointTracker>>,
+    policy: B,
+    cases_deg: &[f64],
+    seeds: Option<&[u64]>,
+    record_paths: bool,
+    parallel_threshold: usize,
+) -> Result<Vec<EpisodeRecord>>
+where
+    B: Fn(&[f32], &[bool], &mut [f64]) + Sync,
+{
     // Many cases on several threads: independent batches of consecutive cases, one serial
     // run each, side by side. An env's arithmetic does not depend on its batch (the SIMD
     // lanes are independent, `Batch::retain` changes no running env), and each case keeps its
@@ -161,35 +204,27 @@ where
     )
 }
 
-/// [`run_episodes_seeded`] over one batch (its step and the policy's actions on threads
+/// [`run_episodes_blocks`] over one batch (its step and the policy's actions on threads
 /// above `parallel_threshold`).
 #[allow(clippy::too_many_arguments)]
-fn run_one_batch<P>(
+fn run_one_batch<B>(
     cfg: TaskConfig,
     mode: ActionMode,
     tracker: Option<Arc<dyn SetpointTracker>>,
-    policy: &P,
+    policy: &B,
     cases_deg: &[f64],
     seeds: Option<&[u64]>,
     record_paths: bool,
     parallel_threshold: usize,
 ) -> Result<Vec<EpisodeRecord>>
 where
-    P: Fn(&[f32; OBS_DIM]) -> f64 + Sync,
+    B: Fn(&[f32], &[bool], &mut [f64]) + Sync,
 {
     let mut act_tuner = Tuner::default();
     let threads = rayon::current_num_threads() > 1;
     let act_block = |obs: &[f32], live: &[bool], actions: &mut [f64]| -> Result<()> {
         let m = actions.len();
-        let act = |(a, (o, l)): (&mut [f64], (&[f32], &[bool]))| {
-            for ((a, o), &l) in a.iter_mut().zip(o.chunks_exact(OBS_DIM)).zip(l) {
-                *a = if l {
-                    policy(&[o[0], o[1], o[2], o[3]])
-                } else {
-                    0.0
-                };
-            }
-        };
+        let act = |(a, (o, l)): (&mut [f64], (&[f32], &[bool]))| policy(o, l, a);
         if m >= parallel_threshold && m >= 2 * ACT_CHUNK && threads {
             // Threaded or serial as the tuner finds faster (the batch's step has its own).
             let (par, probe) = act_tuner.choose();
@@ -541,6 +576,19 @@ mod tests {
                     let ended: std::collections::HashSet<_> =
                         got.iter().map(|r| r.outcome).collect();
                     assert!(ended.len() >= 2, "{mode:?}: {ended:?}");
+                    // The block form of the same policy: the same records.
+                    let blocks = run_episodes_blocks(
+                        cfg,
+                        mode,
+                        tracker_for(mode, None).unwrap(),
+                        |o: &[f32], l: &[bool], a: &mut [f64]| p.act_block(o, l, a, out),
+                        &cs,
+                        None,
+                        true,
+                        threshold,
+                    )
+                    .unwrap();
+                    assert_eq!(blocks, got, "{mode:?}, threshold {threshold}");
                 }
             }
         }

@@ -49,7 +49,9 @@ use crate::task::{
     action_to_deg, observe, potential, sample_state, Extras, ExtrasSnapshot, Outcome, ResetRange,
     TaskConfig, OBS_DIM,
 };
-pub use episodes::{run_episodes, run_episodes_seeded, run_episodes_with, EpisodeRecord};
+pub use episodes::{
+    run_episodes, run_episodes_blocks, run_episodes_seeded, run_episodes_with, EpisodeRecord,
+};
 pub use kernel::kernel_isa;
 use kernel::{Lanes, Shared};
 use tuner::Tuner;

@@ -9,7 +9,7 @@ use pyo3::types::PyTuple;
 
 use super::config::PyTaskConfig;
 use super::convert::to_py;
-use crate::batch::{run_episodes_seeded, PARALLEL_THRESHOLD};
+use crate::batch::{run_episodes_blocks, PARALLEL_THRESHOLD};
 use crate::control::{
     default_flc_c, default_flc_t, tracker_for, ActionMode, FlcC, FlcT, FuzzyObsPolicy, PolicyOutput,
 };
@@ -286,11 +286,11 @@ impl PyFuzzyPolicy {
         let cfg = config.cfg;
         let recs = py
             .detach(|| {
-                run_episodes_seeded(
+                run_episodes_blocks(
                     cfg,
                     mode,
                     tracker,
-                    |o: &[f32; 4]| policy.act(o, output) as f64,
+                    |o: &[f32], live: &[bool], a: &mut [f64]| policy.act_block(o, live, a, output),
                     flat,
                     seeds.as_deref(),
                     record_paths,
