@@ -326,12 +326,24 @@ impl FuzzyObsPolicy {
     /// finite actions).
     #[inline]
     pub fn act(&self, obs: &[f32; 4], output: PolicyOutput) -> f32 {
-        let r = obs.map(|v| v as f64);
-        let x = r[0] * self.x_limit;
-        let alpha = r[2] * 180.0;
-        let beta_ref = self.flc_t.beta_ref_deg(x, alpha);
+        self.action_from(self.beta_ref_of(obs), obs, output)
+    }
+
+    /// FLC_T's beta' (degrees) for an observation: the first half of [`FuzzyObsPolicy::act`].
+    #[inline(always)]
+    fn beta_ref_of(&self, obs: &[f32]) -> f64 {
+        self.flc_t
+            .beta_ref_deg(obs[0] as f64 * self.x_limit, obs[2] as f64 * 180.0)
+    }
+
+    /// The normalised action from beta' (and, for theta, FLC_C of the hitch error): the
+    /// second half of [`FuzzyObsPolicy::act`].
+    #[inline(always)]
+    fn action_from(&self, beta_ref: f64, obs: &[f32], output: PolicyOutput) -> f32 {
         let deg = match output {
-            PolicyOutput::Theta => self.flc_c.theta_deg(beta_ref - r[3] * self.jackknife),
+            PolicyOutput::Theta => self
+                .flc_c
+                .theta_deg(beta_ref - obs[3] as f64 * self.jackknife),
             PolicyOutput::Beta => beta_ref,
         };
         (deg / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32
@@ -350,23 +362,13 @@ impl FuzzyObsPolicy {
         assert_eq!(live.len(), out.len(), "act_block: live and out lengths");
         // Pass 1: beta' in degrees (0 for the slots not acted on).
         for ((o, r), &l) in out.iter_mut().zip(obs.chunks_exact(4)).zip(live) {
-            *o = if l {
-                self.flc_t
-                    .beta_ref_deg(r[0] as f64 * self.x_limit, r[2] as f64 * 180.0)
-            } else {
-                0.0
-            };
+            *o = if l { self.beta_ref_of(r) } else { 0.0 };
         }
-        // Pass 2: the action, from beta' (and for theta, FLC_C of the hitch error).
+        // Pass 2: the action, from beta'.
         for ((o, r), &l) in out.iter_mut().zip(obs.chunks_exact(4)).zip(live) {
-            if !l {
-                continue;
+            if l {
+                *o = self.action_from(*o, r, output) as f64;
             }
-            let deg = match output {
-                PolicyOutput::Theta => self.flc_c.theta_deg(*o - r[3] as f64 * self.jackknife),
-                PolicyOutput::Beta => *o,
-            };
-            *o = (deg / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32 as f64;
         }
     }
 }

@@ -377,10 +377,15 @@ impl Planner {
 
     /// Searches a plan from `s` with at most `max_steps` steps (see the module's doc).
     pub fn plan(&self, s: &State, max_steps: u32) -> Plan {
-        let first: Vec<Rollout> = (0..self.laws.len())
+        self.plan_after(s, max_steps, &self.first_pass(s, max_steps))
+    }
+
+    /// Every guidance law's rollout from `s`, in law order (the first pass of
+    /// [`Planner::plan`] and [`Planner::coach`]).
+    fn first_pass(&self, s: &State, max_steps: u32) -> Vec<Rollout> {
+        (0..self.laws.len())
             .map(|i| self.rollout(s, &[], i, max_steps, None))
-            .collect();
-        self.plan_after(s, max_steps, &first)
+            .collect()
     }
 
     /// [`Planner::plan`] after its first pass: `first[i]` is law `i`'s rollout from `s`
@@ -426,9 +431,7 @@ impl Planner {
     /// Returns the action (quantised) and whether it was coached.
     pub fn coach(&self, s: &State, near: f64, min_margin: f64, max_steps: u32) -> (f64, bool) {
         let mut best: Option<(f64, f64, f64)> = None; // (distance, -value, action)
-        let first: Vec<Rollout> = (0..self.laws.len())
-            .map(|i| self.rollout(s, &[], i, max_steps, None))
-            .collect();
+        let first = self.first_pass(s, max_steps);
         for (i, r) in first.iter().enumerate() {
             if r.outcome != Outcome::Docked || r.value < 1.0 + min_margin {
                 continue;
