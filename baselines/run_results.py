@@ -44,7 +44,7 @@ from truck_env.evaluation import (
 )
 from truck_env.evaluation import labels as labels_mod
 from truck_env.evaluation.robust import PERTURBATIONS, robustness
-from truck_env.training.config import load_config
+from truck_env.training.config import eval_suites, load_config
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -108,6 +108,8 @@ def ceiling(suite_row, dynamics: str, mode: str) -> dict | None:
 
 def config_digest(cfg: dict) -> str:
     keep = {k: cfg[k] for k in ("algo", "total_timesteps", "env", "hyperparams", "eval")}
+    if "init" in cfg:  # the bytes of the model a run starts from (reshipped: trained again)
+        keep["init"] = hashlib.sha256(Path(cfg["init"]).read_bytes()).hexdigest()
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -178,6 +180,12 @@ def _best_step(rows: list[dict]) -> int | None:
 
     best = max(score(e) for e in rows)
     return next(e["timesteps"] for e in rows if score(e) == best)
+
+
+def _at(step: int | None) -> str:
+    """The ``agent at`` cell: the step of the run's agent, ``0 (start)`` for a fine-tune that
+    kept the model it started from, ``-`` if unknown."""
+    return "-" if step is None else "0 (start)" if step == 0 else str(step)
 
 
 def _stored(runs: Path, name: str, seed: int, digest: set[str] | None) -> dict | None:
@@ -485,6 +493,16 @@ def main(argv: list[str] | None = None) -> int:
     return report(runs, Path(args.out), runs_dir, ship=not args.no_ship, all_names=all_names)
 
 
+def _training(name: str) -> str:
+    """A config's training line for RESULTS.md: start box, eval suites, the model it starts
+    from."""
+    cfg = load_config(HERE / "configs" / f"{name}.toml")
+    suites = [lb for lb, _, _ in eval_suites(cfg["eval"])]
+    init = f", from `{os.path.relpath(cfg['init'], HERE.parent)}`" if "init" in cfg else ""
+    return (f"`{name}` {cfg['env'].get('start', 'random (default box)')}, eval "
+            f"{' + '.join(suites)}{init}")  # fmt: skip
+
+
 def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names) -> int:
     out.mkdir(parents=True, exist_ok=True)
     dyns = sorted({r["dynamics"] for r in runs} | {"paper", "kinematic"})
@@ -536,15 +554,12 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
             f"`{lb}` = {n}{f' --episodes {e}' if e else ''} --seed {s} --tolerance {t}"
             for lb, n, e, s, t in SUITES
         )
-        + ". Training starts: "
-        + "; ".join(
-            sorted(
-                {f"`{r['config']}` {r['env'].get('start', 'random (default box)')}" for r in runs}
-            )
-        )
-        + ". Every agent is evaluated during training on `hard` and `random` strict with seed "
-        "12345 (500 cases each), and a run's agent is its best checkpoint there (the step in "
-        "the `agent at` column). The shipped agents are chosen on the validation suites "
+        + ". Training (start box; the suites of the periodic evaluation, seed 12345, 500 cases "
+        "each; the model a fine-tune starts from): "
+        + "; ".join(_training(n) for n in sorted({r["config"] for r in runs}))
+        + ". A run's agent is its best checkpoint on the mean of its periodic evaluation's "
+        "suites (the step in the `agent at` column; a fine-tune's step 0 is its start). The "
+        "shipped agents are chosen on the validation suites "
         + "; ".join(
             f"`{lb}` = {n} --episodes {e} --seed {s} --tolerance {t}"
             for lb, n, e, s, t in VALIDATION
@@ -610,7 +625,7 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
         lines.append(
             f"| `{r['config']}` | {r['seed']} | "
             + " | ".join(_fmt_rate(m[lb]) for lb in lab + vlab)
-            + f" | {r['timesteps']} | {r.get('agent_timesteps') or '-'} | "
+            + f" | {r['timesteps']} | {_at(r.get('agent_timesteps'))} | "
             f"{r['train_wall_s']:.0f} | {r['wall_s']:.0f} |"
         )
     if shipped:

@@ -315,3 +315,31 @@ def test_export_safe_errors(capsys, tmp_path, ppo_zip):
                          str(tmp_path / "x.zip"))  # fmt: skip
     assert "are not the env's" in msg
     assert not (tmp_path / "x.zip").exists()
+
+
+def test_torch_policies_act_on_one_thread_and_restore_the_count(tmp_path, ppo_zip, monkeypatch):
+    """A batched matmul's bits depend on torch's thread count (the shipped TD3 agent docked
+    0.3245 of steer-rate hard-2000 on two threads, 0.324 on one): SB3 and safe-loaded
+    policies act on one thread, whatever the caller set, and give the caller's count back."""
+    safe = tmp_path / "agent.zip"
+    assert cli.main(["export-safe", str(ppo_zip), str(safe)]) == 0
+    obs = np.random.default_rng(2).uniform(-2, 2, (64, 4)).astype(np.float32)
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        for policy in (load_sb3(str(ppo_zip), "PPO", "setpoint"), load_safe(safe)):
+            seen = []
+            linear = torch.nn.functional.linear
+
+            def spy(x, w, b=None, linear=linear, seen=seen):
+                seen.append(torch.get_num_threads())
+                return linear(x, w, b)
+
+            monkeypatch.setattr(torch.nn.functional, "linear", spy)
+            a = policy.act(obs)
+            monkeypatch.undo()
+            assert seen and set(seen) == {1}, (policy.name, seen)
+            assert torch.get_num_threads() == 2
+            assert a.shape == (64, 1) and np.array_equal(a, policy.act(obs))
+    finally:
+        torch.set_num_threads(before)

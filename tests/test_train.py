@@ -1,5 +1,6 @@
 """Training: config checks and a smoke run that saves, reloads and acts the same."""
 
+import json
 import warnings
 
 import numpy as np
@@ -394,3 +395,85 @@ def test_mirror_replay_samples(tmp_path):
     train(cfg, out=tmp_path / "run")
     loaded = TD3.load(tmp_path / "run" / "model.zip", device="cpu")
     assert loaded.replay_buffer_class is NStepReplayBuffer
+
+
+def _params(model) -> dict:
+    return {k: v.clone() for k, v in model.policy.state_dict().items()}
+
+
+def test_init_starts_from_the_model_and_evaluates_its_start(tmp_path, capsys):
+    """``init`` (and ``truck-env train --trained-agent``): the run starts from the given
+    model's parameters, evaluates that start at step 0 and then trains on; a model of another
+    network is a ValueError naming the file."""
+    import stable_baselines3 as sb3
+    import torch
+
+    from truck_env.cli import main
+    from truck_env.training.sb3 import make_vec_env, start_from
+
+    base = tmp_path / "base.toml"
+    base.write_text(OFF_POLICY.format(algo="TD3", extra=""))
+    train(load_config(base), out=tmp_path / "a")
+    a_zip = tmp_path / "a" / "model.zip"
+    a = sb3.TD3.load(a_zip, device="cpu")
+
+    # the config's init, relative to its directory; the start is the first evaluation
+    (tmp_path / "cfgs").mkdir()
+    ft = tmp_path / "cfgs" / "ft.toml"
+    ft.write_text(
+        OFF_POLICY.format(algo="TD3", extra="")
+        .replace("seed = 1\n", 'seed = 1\ninit = "../a/model.zip"\n')
+        .replace("total_timesteps = 600", "total_timesteps = 0")
+    )
+    cfg = load_config(ft)
+    assert cfg["init"] == str(a_zip.resolve())
+    s = train(cfg, out=tmp_path / "b")
+    assert s["evaluations"][0]["timesteps"] == 0
+    b = sb3.TD3.load(tmp_path / "b" / "model.zip", device="cpu")
+    pa, pb = _params(a), _params(b)
+    assert pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
+    # a run from scratch with the same seed starts elsewhere
+    scratch = sb3.TD3("MlpPolicy", make_vec_env({"num_envs": 1}, 1), seed=1, device="cpu",
+                      policy_kwargs={"net_arch": [16, 16]})  # fmt: skip
+    ps = _params(scratch)
+    assert not all(torch.equal(pa[k], ps[k]) for k in pa)
+    start_from(scratch, a_zip)
+    ps = _params(scratch)
+    assert all(torch.equal(pa[k], ps[k]) for k in pa)
+
+    # the CLI's --trained-agent, over a config without init, then trains on from the start
+    out = tmp_path / "c"
+    assert main(["train", str(base), "--trained-agent", str(a_zip), "--out", str(out),
+                 "--timesteps", "400", "--eval-every", "400", "--no-progress"]) == 0  # fmt: skip
+    rows = json.loads((out / "train.json").read_text())["evaluations"]
+    assert [r["timesteps"] for r in rows] == [0, 400]
+
+    # another network, a missing file
+    wide = sb3.TD3("MlpPolicy", make_vec_env({"num_envs": 1}, 1), device="cpu",
+                   policy_kwargs={"net_arch": [32]})  # fmt: skip
+    with pytest.raises(ValueError, match="model.zip does not fit a TD3"):
+        start_from(wide, a_zip)
+    with pytest.raises(FileNotFoundError, match="init: model not found"):
+        start_from(wide, tmp_path / "nope.zip")
+    capsys.readouterr()
+    assert main(["train", str(base), "--trained-agent", str(tmp_path / "nope.zip")]) == 2
+    assert "nope.zip" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("line", "match"),
+    [
+        ("init = 3", "init must be the path of an SB3 model .zip"),
+        ('init = "model.pt"', "init must be the path"),
+        ('init = "missing.zip"', "init: model not found"),
+    ],
+)
+def test_bad_init(tmp_path, line, match):
+    p = tmp_path / "c.toml"
+    p.write_text(f'algo = "TD3"\nseed = 0\ntotal_timesteps = 1\n{line}\n')
+    with pytest.raises(ValueError, match=match):
+        load_config(p)
+    (tmp_path / "m.zip").write_bytes(b"")
+    p.write_text('algo = "DAgger"\nseed = 0\ntotal_timesteps = 1\ninit = "m.zip"\n')
+    with pytest.raises(ValueError, match="not DAgger"):
+        load_config(p)

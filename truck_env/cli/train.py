@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress and os.isatty(2),
         evaluate_every=args.eval_every,
         verbose=args.verbose,
+        init=args.trained_agent,
     )
     last = s["evaluations"][-1] if s["evaluations"] else None
     print(
@@ -41,6 +42,8 @@ def run(args: argparse.Namespace) -> int:
 
 def run_rllib(args: argparse.Namespace) -> int:
     """``truck-env train --backend rllib`` (the ray extra)."""
+    if getattr(args, "trained_agent", None):
+        raise ValueError("--trained-agent: SB3 model zips only, not with the rllib backend")
     from truck_env.integrations.rllib import ensure_ray
     from truck_env.training.rllib import train_rllib
 
@@ -76,6 +79,13 @@ def add_parser(sub) -> None:
     p.add_argument("--out", help="run directory (runs/<config>-s<seed>)")
     p.add_argument("--tensorboard", metavar="DIR", help="TensorBoard log directory")
     p.add_argument("--eval-every", type=int, help="override [eval] every (timesteps; 0 = end only)")
+    p.add_argument(
+        "-i",
+        "--trained-agent",
+        metavar="ZIP",
+        help="start from this SB3 model's parameters (same algorithm and network; overrides "
+        "the config's init), as the RL Zoo's --trained-agent",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--verbose", type=int, default=0)
     p.add_argument(

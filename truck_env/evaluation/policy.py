@@ -26,6 +26,7 @@ step.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import sys
@@ -111,11 +112,31 @@ def planner_policy(mode: str = "steer", task: dict[str, Any] | None = None) -> P
     return Policy(name, mode, p, "planner", source, rust=p)
 
 
+@contextlib.contextmanager
+def one_torch_thread():
+    """Torch on one intra-op thread inside, the caller's count restored after (0.4 us). A
+    batched matmul's float32 bits depend on how many threads split it, and so, near a
+    decision boundary, does an episode: on one thread an evaluation of a torch policy gives
+    the same report whatever the machine's core count or the caller's ``set_num_threads``."""
+    import torch
+
+    n = torch.get_num_threads()
+    if n != 1:
+        torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        if n != 1:
+            torch.set_num_threads(n)
+
+
 def sb3_policy(model: Any, mode: str, name: str, source: dict | None = None) -> Policy:
-    """A policy acting with a Stable-Baselines3 model's deterministic ``predict``."""
+    """A policy acting with a Stable-Baselines3 model's deterministic ``predict``, on one
+    torch thread (``one_torch_thread``)."""
 
     def act(obs):
-        return model.predict(obs, deterministic=True)[0]
+        with one_torch_thread():
+            return model.predict(obs, deterministic=True)[0]
 
     return Policy(name, mode, act, "sb3", dict(source or {}))
 

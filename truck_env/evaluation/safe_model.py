@@ -37,7 +37,7 @@ import numpy as np
 from truck_env.config import ACTION_MODES
 from truck_env.env import TruckTrailerEnv
 from truck_env.evaluation.files import atomic_write
-from truck_env.evaluation.policy import Policy, load_sb3_model
+from truck_env.evaluation.policy import Policy, load_sb3_model, one_torch_thread
 
 FORMAT = "truck-env/safe-model/1"
 SAFE_ALGOS = ("PPO", "A2C", "SAC", "TD3", "DDPG")
@@ -292,7 +292,8 @@ def load_safe(
         ) from None
 
     def act(obs):
-        return policy.predict(np.asarray(obs, dtype=np.float32), deterministic=True)[0]
+        with one_torch_thread():
+            return policy.predict(np.asarray(obs, dtype=np.float32), deterministic=True)[0]
 
     source = {"path": str(p), "algo": decl["algo"], "safe_load": True,
               "net_arch": decl["net_arch"], "activation": decl["activation"]}  # fmt: skip

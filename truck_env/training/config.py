@@ -38,9 +38,11 @@ ENV_KEYS = {
 }
 
 
-# backend: "sb3" (the default) or "rllib" (training.rllib's configs)
+# backend: "sb3" (the default) or "rllib" (training.rllib's configs); init: an SB3 model zip
+# (relative to the config's directory) the run starts from (``training.sb3.train``)
 TOP_KEYS = {
     "algo", "seed", "total_timesteps", "description", "env", "hyperparams", "eval", "backend",
+    "init",
 }  # fmt: skip
 
 
@@ -134,6 +136,8 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
                 ", optionally followed by :standard or :strict"
             )
     cfg.setdefault("hyperparams", {})
+    if "init" in cfg:
+        cfg["init"] = check_init(cfg["init"], p, algo)
     if algo == "DAgger":
         from truck_env.training.distill import check_budget, dagger_hyperparams
 
@@ -143,6 +147,19 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
         check_budget(cfg["total_timesteps"], dagger_hyperparams(cfg["hyperparams"], str(p)), str(p))
     cfg["name"] = p.stem
     return cfg
+
+
+def check_init(init: Any, p: Path, algo: str) -> str:
+    """``init``: the path (absolute, or relative to the config's directory) of an existing SB3
+    model zip; returned resolved. SB3 algorithms only."""
+    if algo == "DAgger":
+        raise ValueError(f"{p}: init is for the SB3 algorithms, not DAgger")
+    if not isinstance(init, str) or not init.endswith(".zip"):
+        raise ValueError(f"{p}: init must be the path of an SB3 model .zip, got {init!r}")
+    path = (p.parent / init).resolve()
+    if not path.is_file():
+        raise ValueError(f"{p}: init: model not found: {path}")
+    return str(path)
 
 
 def check_start_mix(env: dict[str, Any], p: str, algo: str) -> tuple[list[dict[str, Any]], int]:

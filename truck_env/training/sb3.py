@@ -340,7 +340,28 @@ def write_summary(config, seed, timesteps, wall, rows, suite_eval, run_dir: Path
     return summary
 
 
-def _callback(run_dir: Path, suite_eval: SuiteEval | None, every: int, n_envs: int, t0: float):
+def start_from(model, init: str | os.PathLike[str]) -> None:
+    """Loads ``init``'s parameters (policy and optimisers) into ``model``: ``FileNotFoundError``
+    if it is missing, ``ValueError`` naming it if its algorithm or network differ."""
+    p = Path(init)
+    if not p.is_file():
+        raise FileNotFoundError(f"init: model not found: {p}")
+    try:
+        model.set_parameters(str(p), exact_match=True, device="cpu")
+    except (KeyError, RuntimeError, ValueError) as e:
+        raise ValueError(
+            f"init: {p} does not fit a {type(model).__name__} with this config's network: {e}"
+        ) from None
+
+
+def _callback(
+    run_dir: Path,
+    suite_eval: SuiteEval | None,
+    every: int,
+    n_envs: int,
+    t0: float,
+    at_start: bool = False,
+):
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
     class EvalOnSuite(BaseCallback):
@@ -360,6 +381,10 @@ def _callback(run_dir: Path, suite_eval: SuiteEval | None, every: int, n_envs: i
             if score > self.best:  # the mean over the eval suites
                 self.best = score
                 self.model.save(run_dir / "best_model.zip")
+
+        def _on_training_start(self) -> None:
+            if at_start and suite_eval is not None:  # the start of a fine-tune, at step 0
+                self._evaluate()
 
         def _on_step(self) -> bool:
             if suite_eval is not None and every > 0 and self.num_timesteps >= self.next_at:
@@ -392,10 +417,18 @@ def train(
     progress: bool = False,
     evaluate_every: int | None = None,
     verbose: int = 0,
+    init: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
     """Trains one configuration; returns the run summary written to ``train.json``.
-    ``algo = "DAgger"`` configs go to ``training.distill.train_dagger``."""
+    ``algo = "DAgger"`` configs go to ``training.distill.train_dagger``.
+
+    ``init`` (or the config's ``init``): an SB3 model zip of the same algorithm and network
+    whose parameters the run starts from (RL Zoo's ``--trained-agent``: fine-tuning, e.g. on
+    other dynamics); that start is evaluated at step 0, so a fine-tune that only degrades keeps
+    it as its best checkpoint."""
     if config["algo"] == "DAgger":
+        if init is not None:
+            raise ValueError("init (--trained-agent): DAgger distils the planner from scratch")
         from truck_env.training.distill import train_dagger
 
         return train_dagger(config, seed=seed, total_timesteps=total_timesteps, out=out,
@@ -418,11 +451,15 @@ def train(
                  device="cpu", **hp)  # fmt: skip
     if "replay_buffer_class" in hp:  # saved models name SB3's own buffer class (SB3 alone loads)
         model.replay_buffer_class = type(model.replay_buffer).__mro__[1]
+    init = init if init is not None else config.get("init")
+    if init is not None:
+        start_from(model, init)
     ev = config.get("eval", {})
     every = int(ev.get("every", 0) if evaluate_every is None else evaluate_every)
     suite_eval = SuiteEval(env_cfg, ev) if ev or evaluate_every else None
     t0 = time.perf_counter()
-    cb, evalcb = _callback(run_dir, suite_eval, every, env_cfg["num_envs"], t0)
+    cb, evalcb = _callback(run_dir, suite_eval, every, env_cfg["num_envs"], t0,
+                           at_start=init is not None)  # fmt: skip
     model.learn(total_timesteps=steps, callback=cb, progress_bar=progress and _has_bar())
     wall = time.perf_counter() - t0
     model.save(run_dir / "model.zip")
