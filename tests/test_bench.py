@@ -54,7 +54,7 @@ def test_numpy_baseline_flc_c_is_table_3_up_to_its_sampled_centroid():
 def test_quick_run_reports_the_machine_the_kernel_and_every_target():
     r = bench.run(quick=True, sizes=(1, 16), modes=("steer",))
     assert r["machine"]["batch_kernel"] == _core.BATCH_KERNEL
-    assert _core.BATCH_KERNEL in ("avx2", "baseline")
+    assert _core.BATCH_KERNEL in ("avx512", "avx2", "baseline")
     assert r["machine"]["cores"] >= 1
     for key in ("truck gym.make", "truck unwrapped", "cartpole gym.make", "cartpole unwrapped"):
         assert r["single"][key] > 0

@@ -461,3 +461,33 @@ def test_outcome_names_are_reused_only_when_no_one_holds_them():
     assert sys.getrefcount(obj) == before
     assert len(ids) <= 2
     assert sys.getrefcount(held) == 2  # the foreign object was released by the refill
+
+
+@pytest.mark.parametrize("action_mode", ACTION_MODES)
+def test_every_kernel_build_gives_the_same_bits(action_mode):
+    """``Batch.kernel``: each build this CPU runs (the baseline always; AVX2 and AVX-512 where
+    the CPU has them) steps to the same bits as the default (``BATCH_KERNEL``), ends and
+    resets included; a build the CPU lacks or an unknown name is a ValueError."""
+    n, steps = 200, 150
+    acts = np.random.default_rng(4).uniform(-1.2, 1.2, (steps, n, 1)).astype(np.float32)
+    runs = {}
+    for isa in ("baseline", "avx2", "avx512"):
+        env = TruckTrailerVectorEnv(
+            n, action_mode=action_mode, autoreset_mode=AutoresetMode.SAME_STEP
+        )
+        try:
+            env._c.batch.kernel = isa
+        except ValueError as e:
+            assert isa != "baseline" and "needs instructions this CPU does not have" in str(e)
+            continue
+        assert env._c.batch.kernel == isa
+        out = [env.reset(seed=11)]
+        out += [env.step(a) for a in acts]
+        runs[isa] = out
+    assert "baseline" in runs and _core.BATCH_KERNEL in runs
+    ends = sum(int(np.sum(o[2] | o[3])) for o in runs["baseline"][1:])
+    assert ends > 20, ends
+    for isa, out in runs.items():
+        assert_same(out, runs["baseline"], isa)
+    with pytest.raises(ValueError, match="unknown kernel 'neon'|unknown kernel \"neon\""):
+        TruckTrailerVectorEnv(2)._c.batch.kernel = "neon"

@@ -75,6 +75,14 @@ impl ActionMode {
 pub trait SetpointTracker: Send + Sync {
     fn theta_deg(&self, gamma_deg: f64) -> f64;
 
+    /// `out[k] = theta_deg(gamma_deg[k])`, the same bits; a tracker with a block path (FLC_C:
+    /// `Engine::infer_block`) overrides it, so a batch makes one call per block of envs.
+    fn theta_deg_block(&self, gamma_deg: &[f64], out: &mut [f64]) {
+        for (o, &g) in out.iter_mut().zip(gamma_deg) {
+            *o = self.theta_deg(g);
+        }
+    }
+
     /// The reference setpoint beta' (degrees) for a rig at `x` with heading `alpha_deg`, which
     /// `Residual` mode corrects. `None` (the default) for a tracker without one.
     fn reference_deg(&self, _x: f64, _alpha_deg: f64) -> Option<f64> {
@@ -214,6 +222,18 @@ impl FlcC {
             .value
             .clamp(-THETA_MAX_DEG, THETA_MAX_DEG)
     }
+
+    /// [`FlcC::theta_deg`] of each `gamma_deg[k]` into `out[k]` (the same bits, through
+    /// `Engine::infer_block`).
+    ///
+    /// # Panics
+    /// If the lengths differ.
+    pub fn theta_deg_block(&self, gamma_deg: &[f64], out: &mut [f64]) {
+        self.engine.infer_block(gamma_deg, out);
+        for o in out.iter_mut() {
+            *o = o.clamp(-THETA_MAX_DEG, THETA_MAX_DEG);
+        }
+    }
 }
 
 impl Default for FlcC {
@@ -271,6 +291,10 @@ impl SetpointTracker for FlcC {
     fn theta_deg(&self, gamma_deg: f64) -> f64 {
         FlcC::theta_deg(self, gamma_deg)
     }
+
+    fn theta_deg_block(&self, gamma_deg: &[f64], out: &mut [f64]) {
+        FlcC::theta_deg_block(self, gamma_deg, out)
+    }
 }
 
 /// The whole cascade as an inner loop: FLC_C tracks, FLC_T gives `Residual` mode its
@@ -279,6 +303,10 @@ impl SetpointTracker for Cascade {
     #[inline]
     fn theta_deg(&self, gamma_deg: f64) -> f64 {
         Cascade::theta_deg(self, gamma_deg)
+    }
+
+    fn theta_deg_block(&self, gamma_deg: &[f64], out: &mut [f64]) {
+        self.flc_c.theta_deg_block(gamma_deg, out)
     }
 
     #[inline]
@@ -418,6 +446,32 @@ mod tests {
         assert!(FlcT::new(default_flc_c()).is_err());
         assert!(FlcC::new(default_flc_t()).is_err());
         assert!(Cascade::new(default_flc_t(), default_flc_c()).is_ok());
+    }
+
+    /// `theta_deg_block` (FLC_C's `infer_block`, the cascade's, and the trait's default
+    /// loop) gives `theta_deg`'s bits, row by row, over the whole input range and past it.
+    #[test]
+    fn theta_deg_block_is_theta_deg_row_by_row() {
+        struct Lin;
+        impl SetpointTracker for Lin {
+            fn theta_deg(&self, gamma: f64) -> f64 {
+                0.7 * gamma
+            }
+        }
+        let gammas: Vec<f64> = (0..2001)
+            .map(|i| -80.0 + 0.08 * i as f64)
+            .chain([0.0, -0.0, 1.5, -19.0, 60.0, 1e9, f64::NAN])
+            .collect();
+        let flc_c = FlcC::default();
+        let cascade = Cascade::default();
+        let trackers: [&dyn SetpointTracker; 3] = [&flc_c, &cascade, &Lin];
+        for t in trackers {
+            let mut out = vec![0.0; gammas.len()];
+            t.theta_deg_block(&gammas, &mut out);
+            for (g, o) in gammas.iter().zip(&out) {
+                assert_eq!(o.to_bits(), t.theta_deg(*g).to_bits(), "gamma {g}");
+            }
+        }
     }
 
     /// The block form gives `act`'s bits slot for slot, in both outputs, and 0 for the

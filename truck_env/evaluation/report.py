@@ -129,7 +129,7 @@ def format_markdown(report: dict[str, Any]) -> str:
 
 def machine_info() -> dict[str, Any]:
     """The machine a figure came from: CPU model, cores this process may use, Python, numpy,
-    platform and the core's batch kernel (``avx2`` or ``baseline``)."""
+    platform and the core's batch kernel (``avx512``, ``avx2`` or ``baseline``)."""
     model = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as f:

@@ -186,8 +186,8 @@ pub(super) struct Shared<'a> {
     pub(super) tracker: Option<&'a dyn SetpointTracker>,
     /// `cfg.params.small_asin()`, decided once per step.
     pub(super) small_asin: bool,
-    /// Run the AVX2 build of the kernel (the CPU has it; `Batch::set_baseline_kernel` off).
-    pub(super) avx2: bool,
+    /// The build of the kernel to run (one the CPU has: `Batch::set_kernel` checks).
+    pub(super) isa: KernelIsa,
 }
 
 /// Envs stepped together: one scalar pass for the controls, one vectorised pass that does the
@@ -265,27 +265,68 @@ impl Scratch {
     }
 }
 
-/// Which build of the vectorised pass this CPU runs: `"avx2"` (4 lanes) or `"baseline"` (the
-/// target's baseline: SSE2, 2 lanes, on x86-64). The results are the same bits either way; the
-/// bench prints it beside its figures.
-pub fn kernel_isa() -> &'static str {
-    if has_avx2() {
-        "avx2"
-    } else {
-        "baseline"
+/// The builds of the vectorised pass. They round every lane as scalar code does (IEEE
+/// operations, no contraction into FMA), so they give the same bits on every x86-64 CPU
+/// (tested); the bench prints which one ran beside its figures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KernelIsa {
+    /// The target's baseline: SSE2 on x86-64, 2 lanes of f64.
+    Baseline,
+    /// AVX2, 4 lanes.
+    Avx2,
+    /// AVX-512 (F, DQ, VL and BW), 8 lanes.
+    Avx512,
+}
+
+impl KernelIsa {
+    /// Every build, from the baseline up.
+    pub const ALL: [KernelIsa; 3] = [KernelIsa::Baseline, KernelIsa::Avx2, KernelIsa::Avx512];
+
+    /// `"baseline"`, `"avx2"` or `"avx512"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelIsa::Baseline => "baseline",
+            KernelIsa::Avx2 => "avx2",
+            KernelIsa::Avx512 => "avx512",
+        }
+    }
+
+    /// Whether this CPU runs this build (std caches the detection).
+    pub fn supported(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            match self {
+                KernelIsa::Baseline => true,
+                KernelIsa::Avx2 => has!("avx2"),
+                KernelIsa::Avx512 => {
+                    has!("avx2")
+                        && has!("avx512f")
+                        && has!("avx512dq")
+                        && has!("avx512vl")
+                        && has!("avx512bw")
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self == KernelIsa::Baseline
+        }
+    }
+
+    /// The widest build this CPU runs: what a `Batch` steps with unless told otherwise.
+    pub fn detect() -> KernelIsa {
+        *KernelIsa::ALL
+            .iter()
+            .rev()
+            .find(|k| k.supported())
+            .unwrap_or(&KernelIsa::Baseline)
     }
 }
 
-/// Whether the CPU runs the AVX2 build (std caches the detection).
-pub(super) fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+/// The name of the build this CPU runs by default ([`KernelIsa::detect`]).
+pub fn kernel_isa() -> &'static str {
+    KernelIsa::detect().name()
 }
 
 /// The vectorised pass over a block's `m` envs: every env's step (exactly `dynamics::step`,
@@ -300,10 +341,11 @@ pub(super) fn has_avx2() -> bool {
 fn vector_pass(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
     #[cfg(target_arch = "x86_64")]
     {
-        if has_avx2() {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            unsafe { vector_pass_avx2(sh, sc, m) };
-            return;
+        match sh.isa {
+            // SAFETY: `Shared::isa` is a build the CPU supports (the tests set it so).
+            KernelIsa::Avx512 => return unsafe { vector_pass_avx512(sh, sc, m) },
+            KernelIsa::Avx2 => return unsafe { vector_pass_avx2(sh, sc, m) },
+            KernelIsa::Baseline => {}
         }
     }
     vector_pass_any(sh, sc, m);
@@ -312,6 +354,12 @@ fn vector_pass(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
 #[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 unsafe fn vector_pass_avx2(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
+    vector_pass_any(sh, sc, m);
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+#[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
+unsafe fn vector_pass_avx512(sh: &Shared<'_>, sc: &mut Scratch, m: usize) {
     vector_pass_any(sh, sc, m);
 }
 
@@ -397,12 +445,22 @@ impl Shared<'_> {
         }
         #[cfg(target_arch = "x86_64")]
         {
-            if self.avx2 {
-                // SAFETY: `avx2` is set only where the CPU supports AVX2 (`has_avx2`).
-                unsafe { self.run_blocks_avx2(l) };
-                return;
+            match self.isa {
+                // SAFETY: `isa` is only ever a build the CPU supports (`Batch::set_kernel`
+                // checks `KernelIsa::supported`).
+                KernelIsa::Avx512 => return unsafe { self.run_blocks_avx512(l) },
+                KernelIsa::Avx2 => return unsafe { self.run_blocks_avx2(l) },
+                KernelIsa::Baseline => {}
             }
         }
+        self.run_blocks(l);
+    }
+
+    /// `run_blocks` built for AVX-512: the vectorised pass 8 lanes wide (about a quarter off
+    /// a steer step against AVX2 on a Xeon with AVX-512, `batch` criterion bench).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
+    unsafe fn run_blocks_avx512(&self, l: &mut Lanes<'_>) {
         self.run_blocks(l);
     }
 
@@ -489,6 +547,10 @@ impl Shared<'_> {
             self.prepare_steer(l, start, m, sc, next_step);
             return;
         }
+        if let (ActionMode::Setpoint, Some(tracker)) = (self.mode, self.tracker) {
+            self.prepare_setpoint(l, start, m, sc, next_step, tracker);
+            return;
+        }
         for k in 0..m {
             let j = start + k;
             let before = State {
@@ -556,6 +618,56 @@ impl Shared<'_> {
             sc.phi_prev[k] = phi[k];
             sc.steps_prev[k] = steps[k];
             sc.reset[k] = reset as u32;
+        }
+    }
+
+    /// `prepare` in setpoint mode: the hitch errors of the whole block, one tracker call for
+    /// them all (FLC_C's `infer_block`), then the steering angles, in loops without the
+    /// per-env `controls` (its match and trait-object call). The same values as the general
+    /// loop, bit for bit: `gamma = beta' - beta` in degrees, theta 0 if not finite, clamped
+    /// to the steering limit. An env that NextStep resets gets FLC_C too (it has no side
+    /// effects), and steering 0.
+    #[inline(always)]
+    fn prepare_setpoint(
+        &self,
+        l: &Lanes<'_>,
+        start: usize,
+        m: usize,
+        sc: &mut Scratch,
+        next_step: bool,
+        tracker: &dyn SetpointTracker,
+    ) {
+        let r = start..start + m;
+        let (x, y, alpha, beta) = (
+            &l.x[r.clone()],
+            &l.y[r.clone()],
+            &l.alpha[r.clone()],
+            &l.beta[r.clone()],
+        );
+        let (phi, steps, outcome, actions) = (
+            &l.phi[r.clone()],
+            &l.steps[r.clone()],
+            &l.outcome[r.clone()],
+            &l.actions[r],
+        );
+        let mut gamma = [0.0f64; BLOCK];
+        for k in 0..m {
+            sc.x0[k] = x[k];
+            sc.y0[k] = y[k];
+            sc.alpha0[k] = alpha[k];
+            sc.beta0[k] = beta[k];
+            // Validated by the caller: finite.
+            gamma[k] = actions[k].clamp(-1.0, 1.0) * MAX_ANGLE_DEG - beta[k].to_degrees();
+            sc.phi_prev[k] = phi[k];
+            sc.steps_prev[k] = steps[k];
+            sc.reset[k] = (next_step && outcome[k].is_done()) as u32;
+        }
+        let mut theta = [0.0f64; BLOCK];
+        tracker.theta_deg_block(&gamma[..m], &mut theta[..m]);
+        for (k, &t) in theta[..m].iter().enumerate() {
+            let t = if t.is_finite() { t } else { 0.0 };
+            let t = t.clamp(-MAX_ANGLE_DEG, MAX_ANGLE_DEG).to_radians();
+            sc.theta[k] = if sc.reset[k] != 0 { 0.0 } else { t };
         }
     }
 
@@ -713,7 +825,7 @@ mod tests {
                         autoreset: auto,
                         tracker: None,
                         small_asin: c.params.small_asin(),
-                        avx2: has_avx2(),
+                        isa: KernelIsa::Baseline,
                     };
                     let mut a = Scratch::new();
                     for k in 0..BLOCK {
@@ -726,21 +838,26 @@ mod tests {
                         a.steps_prev[k] = (u(0.0, 70.0)) as u32;
                         a.reset[k] = (u(0.0, 1.0) < 0.1) as u32;
                     }
-                    let mut b = a;
+                    let start = a;
                     vector_pass_any(&sh, &mut a, BLOCK - 3);
-                    vector_pass(&sh, &mut b, BLOCK - 3);
-                    let bits = |v: &[f64; BLOCK]| v.map(f64::to_bits);
-                    assert_eq!(bits(&a.x1), bits(&b.x1));
-                    assert_eq!(bits(&a.y1), bits(&b.y1));
-                    assert_eq!(bits(&a.alpha1), bits(&b.alpha1));
-                    assert_eq!(bits(&a.beta1), bits(&b.beta1));
-                    assert_eq!(bits(&a.phi1), bits(&b.phi1));
-                    assert_eq!(bits(&a.reward), bits(&b.reward));
-                    for d in 0..OBS_DIM {
-                        assert_eq!(a.obs1[d].map(f32::to_bits), b.obs1[d].map(f32::to_bits));
+                    // Every build this CPU runs against the generic code.
+                    for isa in KernelIsa::ALL.into_iter().filter(|k| k.supported()) {
+                        let mut b = start;
+                        vector_pass(&Shared { isa, ..sh }, &mut b, BLOCK - 3);
+                        let bits = |v: &[f64; BLOCK]| v.map(f64::to_bits);
+                        assert_eq!(bits(&a.x1), bits(&b.x1), "{isa:?}");
+                        assert_eq!(bits(&a.y1), bits(&b.y1), "{isa:?}");
+                        assert_eq!(bits(&a.alpha1), bits(&b.alpha1), "{isa:?}");
+                        assert_eq!(bits(&a.beta1), bits(&b.beta1), "{isa:?}");
+                        assert_eq!(bits(&a.phi1), bits(&b.phi1), "{isa:?}");
+                        assert_eq!(bits(&a.reward), bits(&b.reward), "{isa:?}");
+                        for d in 0..OBS_DIM {
+                            let f = |v: &[f32; BLOCK]| v.map(f32::to_bits);
+                            assert_eq!(f(&a.obs1[d]), f(&b.obs1[d]), "{isa:?}");
+                        }
+                        assert_eq!(a.code, b.code, "{isa:?}");
+                        assert_eq!(a.special, b.special, "{isa:?}");
                     }
-                    assert_eq!(a.code, b.code);
-                    assert_eq!(a.special, b.special);
                     // And each lane is the scalar step.
                     for k in 0..BLOCK - 3 {
                         let want = crate::dynamics::step(model, &c.params, &a.start(k), a.theta[k]);

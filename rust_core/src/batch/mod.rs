@@ -52,7 +52,7 @@ use crate::task::{
 pub use episodes::{
     run_episodes, run_episodes_blocks, run_episodes_seeded, run_episodes_with, EpisodeRecord,
 };
-pub use kernel::kernel_isa;
+pub use kernel::{kernel_isa, KernelIsa};
 use kernel::{Lanes, Shared};
 use tuner::Tuner;
 
@@ -152,8 +152,8 @@ pub struct Batch {
     parallel_threshold: usize,
     autotune: bool,
     tuner: Tuner,
-    /// Step with the target's baseline build of the kernel even where AVX2 is there.
-    baseline_kernel: bool,
+    /// The build of the kernel that steps ([`KernelIsa::detect`] unless set).
+    kernel: KernelIsa,
 }
 
 impl std::fmt::Debug for Batch {
@@ -222,7 +222,7 @@ impl Batch {
             parallel_threshold: PARALLEL_THRESHOLD,
             autotune: true,
             tuner: Tuner::default(),
-            baseline_kernel: false,
+            kernel: KernelIsa::detect(),
         })
     }
 
@@ -287,10 +287,33 @@ impl Batch {
     }
 
     /// On, steps run the target's baseline build of the kernel (SSE2 on x86-64) even on a
-    /// CPU with AVX2 ([`kernel_isa`] says which one runs by default). The results are the
-    /// same bits either way (tested); this is for checking that, and it is slower.
+    /// CPU with AVX2 or AVX-512; off, the widest build the CPU has ([`kernel_isa`] says
+    /// which). The results are the same bits either way (tested); this is for checking
+    /// that, and it is slower.
     pub fn set_baseline_kernel(&mut self, on: bool) {
-        self.baseline_kernel = on;
+        self.kernel = if on {
+            KernelIsa::Baseline
+        } else {
+            KernelIsa::detect()
+        };
+    }
+
+    /// Steps run this build of the kernel; `Error::Incompatible` if the CPU lacks it. The
+    /// results are the same bits with every build (tested).
+    pub fn set_kernel(&mut self, isa: KernelIsa) -> Result<()> {
+        if !isa.supported() {
+            return Err(Error::Incompatible {
+                field: "kernel",
+                message: "needs instructions this CPU does not have",
+            });
+        }
+        self.kernel = isa;
+        Ok(())
+    }
+
+    /// The build of the kernel that steps.
+    pub fn kernel(&self) -> KernelIsa {
+        self.kernel
     }
 
     /// Reseeds env `i`'s reset RNG with `seeds[i]`, exactly as `Episode::seed`.
@@ -436,7 +459,7 @@ impl Batch {
             autoreset: self.autoreset,
             tracker: self.tracker.as_deref(),
             small_asin: self.cfg.params.small_asin(),
-            avx2: !self.baseline_kernel && kernel::has_avx2(),
+            isa: self.kernel,
         };
         let lanes = Lanes {
             x: &mut self.x,
@@ -641,48 +664,79 @@ mod tests {
         ]
     }
 
-    /// The AVX2 build of the kernel (where the CPU has it) and the baseline build give the
-    /// same bits: every output, every step, in every mode, model and autoreset, over several
+    /// Every build of the kernel the CPU has (baseline, AVX2, AVX-512) gives the baseline's
+    /// bits: every output, every step, in every mode, model and autoreset, over several
     /// blocks and a partial one.
     #[test]
-    fn baseline_and_avx2_kernels_agree() {
+    fn every_kernel_build_agrees_with_the_baseline() {
+        let isas: Vec<KernelIsa> = KernelIsa::ALL
+            .into_iter()
+            .filter(|k| k.supported())
+            .collect();
+        assert_eq!(isas[0], KernelIsa::Baseline);
+        assert_eq!(*isas.last().unwrap(), KernelIsa::detect());
         let n = 3 * 64 + 17;
         for model in [Model::Paper, Model::Kinematic] {
             for auto in [Autoreset::NextStep, Autoreset::SameStep] {
                 for mode in [ActionMode::Steer, ActionMode::Hitch, ActionMode::Setpoint] {
                     let c = TaskConfig { model, ..cfg() };
                     let seeds: Vec<u64> = (0..n as u64).map(|i| 31 + 3 * i).collect();
-                    let mut runs = [true, false].map(|baseline| {
-                        let mut b = Batch::new(c, n, mode, auto, tracker(mode)).unwrap();
-                        b.seed(&seeds).unwrap();
-                        b.reset_random();
-                        b.set_baseline_kernel(baseline);
-                        (b, Buf::new(n))
-                    });
+                    let mut runs: Vec<(Batch, Buf)> = isas
+                        .iter()
+                        .map(|&isa| {
+                            let mut b = Batch::new(c, n, mode, auto, tracker(mode)).unwrap();
+                            b.seed(&seeds).unwrap();
+                            b.reset_random();
+                            b.set_kernel(isa).unwrap();
+                            assert_eq!(b.kernel(), isa);
+                            (b, Buf::new(n))
+                        })
+                        .collect();
                     let mut ends = 0;
                     for t in 0..200 {
                         let acts: Vec<f64> = (0..n).map(|i| action(t, i)).collect();
                         for (b, buf) in runs.iter_mut() {
                             b.step(&acts, buf.out()).unwrap();
                         }
-                        let [(_, a), (_, b)] = &runs;
+                        let a = &runs[0].1;
                         let f32s = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                         let f64s = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                        assert_eq!(
-                            f32s(&a.obs),
-                            f32s(&b.obs),
-                            "{model:?} {mode:?} {auto:?} t {t}"
-                        );
-                        assert_eq!(f64s(&a.rew), f64s(&b.rew));
-                        assert_eq!(f64s(&a.state), f64s(&b.state));
-                        assert_eq!((&a.term, &a.trunc, &a.code), (&b.term, &b.trunc, &b.code));
-                        assert_eq!(a.steps, b.steps);
-                        assert_eq!(f32s(&a.fobs), f32s(&b.fobs));
-                        assert_eq!(f64s(&a.fstate), f64s(&b.fstate));
-                        assert_eq!(a.fsteps, b.fsteps);
+                        for (isa, (_, b)) in isas.iter().zip(&runs).skip(1) {
+                            let at = format!("{isa:?} {model:?} {mode:?} {auto:?} t {t}");
+                            assert_eq!(f32s(&a.obs), f32s(&b.obs), "{at}");
+                            assert_eq!(f64s(&a.rew), f64s(&b.rew), "{at}");
+                            assert_eq!(f64s(&a.state), f64s(&b.state), "{at}");
+                            assert_eq!((&a.term, &a.trunc, &a.code), (&b.term, &b.trunc, &b.code));
+                            assert_eq!(a.steps, b.steps, "{at}");
+                            assert_eq!(f32s(&a.fobs), f32s(&b.fobs), "{at}");
+                            assert_eq!(f64s(&a.fstate), f64s(&b.fstate), "{at}");
+                            assert_eq!(a.fsteps, b.fsteps, "{at}");
+                        }
                         ends += a.code.iter().filter(|&&o| o != 0).count();
                     }
                     assert!(ends > 50, "too few episode ends to compare: {ends}");
+                }
+            }
+        }
+    }
+
+    /// `set_baseline_kernel` switches between the baseline and the detected build;
+    /// `set_kernel` refuses a build the CPU lacks (with a typed error, no panic).
+    #[test]
+    fn kernel_selection() {
+        let mut b = Batch::new(cfg(), 4, ActionMode::Steer, Autoreset::NextStep, None).unwrap();
+        assert_eq!(b.kernel(), KernelIsa::detect());
+        assert_eq!(kernel_isa(), KernelIsa::detect().name());
+        b.set_baseline_kernel(true);
+        assert_eq!(b.kernel(), KernelIsa::Baseline);
+        b.set_baseline_kernel(false);
+        assert_eq!(b.kernel(), KernelIsa::detect());
+        for isa in KernelIsa::ALL {
+            match b.set_kernel(isa) {
+                Ok(()) => assert!(isa.supported() && b.kernel() == isa),
+                Err(e) => {
+                    assert!(!isa.supported(), "{isa:?}");
+                    assert!(e.to_string().starts_with("kernel "), "{e}");
                 }
             }
         }

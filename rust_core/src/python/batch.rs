@@ -14,7 +14,7 @@ use pyo3::types::{PyBytes, PyString, PyTuple};
 use super::config::PyTaskConfig;
 use super::convert::{not_contiguous, py_shape, rw1, rw2, to_py};
 use super::episode::{extras_from, extras_tuple, start_box, ExtrasTuple, StartBox};
-use crate::batch::{Autoreset, Batch, BatchSnapshot, Outputs};
+use crate::batch::{Autoreset, Batch, BatchSnapshot, KernelIsa, Outputs};
 use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::State;
 use crate::error::Error;
@@ -174,6 +174,25 @@ impl PyBatch {
     #[setter]
     fn set_autotune(&mut self, on: bool) {
         self.batch.set_autotune(on);
+    }
+    /// The build of the vectorised kernel that steps: `"baseline"` (SSE2), `"avx2"` or
+    /// `"avx512"`; by default the widest this CPU has (`BATCH_KERNEL`). Setting one the CPU
+    /// lacks raises `ValueError`. Results are the same bits with every build.
+    #[getter]
+    fn get_kernel(&self) -> &'static str {
+        self.batch.kernel().name()
+    }
+    #[setter]
+    fn set_kernel(&mut self, name: &str) -> PyResult<()> {
+        let isa = KernelIsa::ALL
+            .into_iter()
+            .find(|k| k.name() == name)
+            .ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "unknown kernel {name:?}: allowed baseline, avx2, avx512"
+                ))
+            })?;
+        self.batch.set_kernel(isa).map_err(to_py)
     }
 
     /// Reseeds env i's reset RNG with `seeds[i]`, exactly as `Episode.seed`.
