@@ -22,6 +22,9 @@
 //! agree within 1e-12 of the output range (tests below). An aggregate with a tiny or
 //! non-finite area (below [`TINY_AREA`]) is redone by the general path.
 
+mod block;
+pub(super) use block::Block1;
+
 /// The most candidate terms per input cell for the sparse-membership lookup.
 const CANDS: usize = 3;
 /// "No term" in a candidate slot.
@@ -856,6 +859,7 @@ mod tests {
         let xs = proptest::collection::vec(-12.0f64..12.0, 60);
         let (built, sparse) = (std::cell::Cell::new(0), std::cell::Cell::new(0));
         let direct = std::cell::Cell::new(0);
+        let block1 = std::cell::Cell::new(0);
         runner(300)
             .run(&(uniforms, xs), |(u, xs)| {
                 let Some(e) = chain_engine(&u) else {
@@ -867,6 +871,9 @@ mod tests {
                 }
                 if e.compiled.direct.is_some() {
                     direct.set(direct.get() + 1);
+                }
+                if e.compiled.block1.is_some() {
+                    block1.set(block1.get() + 1);
                 }
                 let k = e.inputs().len();
                 let pts = probe_points(&e, &xs);
@@ -909,5 +916,46 @@ mod tests {
             direct.get(),
             built.get()
         );
+        // One-input engines take the lane path of `infer_block` (`block::Block1`).
+        assert!(
+            block1.get() > 10,
+            "{} of {} with lanes",
+            block1.get(),
+            built.get()
+        );
+    }
+
+    /// The shipped FLC_C takes the lane path (the tuned one, with an output term past the
+    /// range, does not), and on a dense grid through every kink, past the range, at the
+    /// corners, NaN and the infinities, `infer_block` gives `infer_unchecked`'s bits row by
+    /// row, for every block length and offset.
+    #[test]
+    fn lane_path_is_infer_unchecked_on_flc_c() {
+        let engines: Vec<Engine> = shipped()
+            .into_iter()
+            .filter(|e| e.inputs().len() == 1)
+            .collect();
+        assert!(engines[0].compiled.block1.is_some());
+        for e in engines {
+            let mut xs: Vec<f64> = (0..=24_000)
+                .map(|i| -70.0 + i as f64 * (140.0 / 24_000.0))
+                .collect();
+            for t in e.inputs()[0].terms() {
+                for p in t.shape().points() {
+                    xs.extend([p, p.next_up(), p.next_down()]);
+                }
+            }
+            xs.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, 1e300]);
+            for len in [1, 7, 8, 9, 63, 64, 65, xs.len()] {
+                for chunk in xs.chunks(len) {
+                    let mut out = vec![0.0; chunk.len()];
+                    e.infer_block(chunk, &mut out);
+                    for (x, o) in chunk.iter().zip(&out) {
+                        let want = e.infer_unchecked(&[*x]).value;
+                        assert_eq!(o.to_bits(), want.to_bits(), "{}: x {x}", e.name());
+                    }
+                }
+            }
+        }
     }
 }

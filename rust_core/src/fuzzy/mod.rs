@@ -416,6 +416,8 @@ struct Compiled {
     fast_out: Option<fast::FastOutput>,
     /// The direct path (every input sparse, closed-form output, small tables).
     direct: Option<fast::Direct>,
+    /// A one-input direct path laid out for eight rows at a time (`infer_block`; same bits).
+    block1: Option<fast::Block1>,
 }
 
 /// Engines with at most this many output terms and input terms take the small-scratch path
@@ -574,10 +576,17 @@ impl Engine {
                 .collect();
             fast::Direct::new(&sparse, &rules, fo)
         });
+        let block1 = match (&direct, &fast_out, sparse.as_slice()) {
+            (Some(d), Some(fo), [Some(sp)]) => {
+                fast::Block1::new(sp, (cin[0].0, cin[0].1), &in_points, d, fo)
+            }
+            _ => None,
+        };
         let compiled = Compiled {
             sparse,
             fast_out,
             direct,
+            block1,
             inputs: cin,
             in_points,
             ante,
@@ -720,7 +729,21 @@ impl Engine {
             inputs.len(),
             out.len()
         );
-        if self.compiled.direct.is_some() {
+        if let Some(b) = &self.compiled.block1 {
+            // One input: the rows grouped by input cell, eight lanes at a time
+            // (`fast::Block1`); the rows without a direct value (nothing fired, a tiny area)
+            // as `infer_unchecked` does them.
+            const CHUNK: usize = 64;
+            for (xs, os) in inputs.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
+                let mut redo = [false; CHUNK];
+                b.infer_rows(xs, os, &mut redo[..os.len()]);
+                for (r, o) in os.iter_mut().enumerate() {
+                    if redo[r] {
+                        *o = self.infer_small::<true>(&xs[r..r + 1]).value;
+                    }
+                }
+            }
+        } else if self.compiled.direct.is_some() {
             for (row, o) in inputs.chunks_exact(k).zip(out.iter_mut()) {
                 *o = match self.infer_direct(row) {
                     Some(v) => v,
