@@ -143,6 +143,14 @@ fn near_dock(c: &mut Criterion) {
     let mut g = c.benchmark_group("near_dock_1024");
     g.throughput(Throughput::Elements(1024));
     flc_c_calls(&mut g, &flc_c, &gammas);
+    let fc = default_flc_c();
+    let mut out = vec![0.0f64; 1024];
+    g.bench_function("flc_c infer_block", |b| {
+        b.iter(|| {
+            fc.infer_block(black_box(&gammas), &mut out);
+            black_box(out.iter().sum::<f64>())
+        })
+    });
     flc_t_calls(&mut g, &flc_t, &xs, &alphas);
     g.finish();
 }
