@@ -186,6 +186,28 @@ impl FlcT {
         v[self.ialpha] = wrap_angle(alpha_deg.to_radians()).to_degrees();
         self.engine.infer_unchecked(&v).value
     }
+
+    /// [`FlcT::beta_ref_deg`] of each `(xs[k], alphas_deg[k])` into `out[k]` (the same bits,
+    /// through `Engine::infer_block`).
+    ///
+    /// # Panics
+    /// If the lengths differ.
+    pub fn beta_ref_deg_block(&self, xs: &[f64], alphas_deg: &[f64], out: &mut [f64]) {
+        assert!(xs.len() == out.len() && alphas_deg.len() == out.len());
+        const CHUNK: usize = 64;
+        let mut rows = [0.0f64; 2 * CHUNK];
+        for ((xs, al), out) in xs
+            .chunks(CHUNK)
+            .zip(alphas_deg.chunks(CHUNK))
+            .zip(out.chunks_mut(CHUNK))
+        {
+            for (k, (&x, &a)) in xs.iter().zip(al).enumerate() {
+                rows[2 * k + self.ix] = x;
+                rows[2 * k + self.ialpha] = wrap_angle(a.to_radians()).to_degrees();
+            }
+            self.engine.infer_block(&rows[..2 * out.len()], out);
+        }
+    }
 }
 
 impl Default for FlcT {
@@ -388,9 +410,26 @@ impl FuzzyObsPolicy {
     pub fn act_block(&self, obs: &[f32], live: &[bool], out: &mut [f64], output: PolicyOutput) {
         assert_eq!(obs.len(), 4 * out.len(), "act_block: obs and out lengths");
         assert_eq!(live.len(), out.len(), "act_block: live and out lengths");
-        // Pass 1: beta' in degrees (0 for the slots not acted on).
-        for ((o, r), &l) in out.iter_mut().zip(obs.chunks_exact(4)).zip(live) {
-            *o = if l { self.beta_ref_of(r) } else { 0.0 };
+        // Pass 1: beta' in degrees (0 for the slots not acted on), FLC_T on the whole block
+        // (`infer_block`: `beta_ref_of`'s bits).
+        const CHUNK: usize = 64;
+        let (mut xs, mut alphas) = ([0.0f64; CHUNK], [0.0f64; CHUNK]);
+        for ((obs, out), live) in obs
+            .chunks(4 * CHUNK)
+            .zip(out.chunks_mut(CHUNK))
+            .zip(live.chunks(CHUNK))
+        {
+            let m = out.len();
+            for (k, r) in obs.chunks_exact(4).enumerate() {
+                xs[k] = r[0] as f64 * self.x_limit;
+                alphas[k] = r[2] as f64 * 180.0;
+            }
+            self.flc_t.beta_ref_deg_block(&xs[..m], &alphas[..m], out);
+            for (o, &l) in out.iter_mut().zip(live) {
+                if !l {
+                    *o = 0.0;
+                }
+            }
         }
         // Pass 2: the action, from beta'.
         for ((o, r), &l) in out.iter_mut().zip(obs.chunks_exact(4)).zip(live) {

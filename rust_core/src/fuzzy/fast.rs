@@ -23,7 +23,7 @@
 //! non-finite area (below [`TINY_AREA`]) is redone by the general path.
 
 mod block;
-pub(super) use block::Block1;
+pub(super) use block::Block;
 
 /// The most candidate terms per input cell for the sparse-membership lookup.
 const CANDS: usize = 3;
@@ -859,7 +859,7 @@ mod tests {
         let xs = proptest::collection::vec(-12.0f64..12.0, 60);
         let (built, sparse) = (std::cell::Cell::new(0), std::cell::Cell::new(0));
         let direct = std::cell::Cell::new(0);
-        let block1 = std::cell::Cell::new(0);
+        let blocked = std::cell::Cell::new(0);
         runner(300)
             .run(&(uniforms, xs), |(u, xs)| {
                 let Some(e) = chain_engine(&u) else {
@@ -872,8 +872,8 @@ mod tests {
                 if e.compiled.direct.is_some() {
                     direct.set(direct.get() + 1);
                 }
-                if e.compiled.block1.is_some() {
-                    block1.set(block1.get() + 1);
+                if e.compiled.block.is_some() {
+                    blocked.set(blocked.get() + 1);
                 }
                 let k = e.inputs().len();
                 let pts = probe_points(&e, &xs);
@@ -916,11 +916,12 @@ mod tests {
             direct.get(),
             built.get()
         );
-        // One-input engines take the lane path of `infer_block` (`block::Block1`).
+        // Engines with the direct path and no output term past the range take the lane path
+        // of `infer_block` (`block::Block`).
         assert!(
-            block1.get() > 10,
+            blocked.get() > 30,
             "{} of {} with lanes",
-            block1.get(),
+            blocked.get(),
             built.get()
         );
     }
@@ -935,7 +936,7 @@ mod tests {
             .into_iter()
             .filter(|e| e.inputs().len() == 1)
             .collect();
-        assert!(engines[0].compiled.block1.is_some());
+        assert!(engines[0].compiled.block.is_some());
         for e in engines {
             let mut xs: Vec<f64> = (0..=24_000)
                 .map(|i| -70.0 + i as f64 * (140.0 / 24_000.0))
@@ -954,6 +955,43 @@ mod tests {
                         let want = e.infer_unchecked(&[*x]).value;
                         assert_eq!(o.to_bits(), want.to_bits(), "{}: x {x}", e.name());
                     }
+                }
+            }
+        }
+    }
+
+    /// The shipped FLC_T takes the lane path too, and on a grid through every kink of both
+    /// inputs, past the ranges, with NaN and the infinities, `infer_block` gives
+    /// `infer_unchecked`'s bits row by row, for several block lengths.
+    #[test]
+    fn lane_path_is_infer_unchecked_on_flc_t() {
+        let e = crate::control::default_flc_t();
+        assert!(e.compiled.block.is_some());
+        let axis = |v: &InputVariable, span: f64| {
+            let (lo, hi) = v.range();
+            let mut xs: Vec<f64> = (0..=150)
+                .map(|i| lo - span + (hi - lo + 2.0 * span) * i as f64 / 150.0)
+                .collect();
+            for t in v.terms() {
+                for p in t.shape().points() {
+                    xs.extend([p, p.next_up(), p.next_down()]);
+                }
+            }
+            xs.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+            xs
+        };
+        let (a, b) = (axis(&e.inputs()[0], 20.0), axis(&e.inputs()[1], 30.0));
+        let rows: Vec<f64> = a
+            .iter()
+            .flat_map(|&x| b.iter().flat_map(move |&y| [x, y]))
+            .collect();
+        for len in [1, 9, 64, 1000] {
+            for chunk in rows.chunks(2 * len) {
+                let mut out = vec![0.0; chunk.len() / 2];
+                e.infer_block(chunk, &mut out);
+                for (x, o) in chunk.chunks_exact(2).zip(&out) {
+                    let want = e.infer_unchecked(x).value;
+                    assert_eq!(o.to_bits(), want.to_bits(), "{x:?}");
                 }
             }
         }

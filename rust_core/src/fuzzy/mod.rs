@@ -416,8 +416,8 @@ struct Compiled {
     fast_out: Option<fast::FastOutput>,
     /// The direct path (every input sparse, closed-form output, small tables).
     direct: Option<fast::Direct>,
-    /// A one-input direct path laid out for eight rows at a time (`infer_block`; same bits).
-    block1: Option<fast::Block1>,
+    /// The direct path laid out for eight rows at a time (`infer_block`; same bits).
+    block: Option<fast::Block>,
 }
 
 /// Engines with at most this many output terms and input terms take the small-scratch path
@@ -576,17 +576,19 @@ impl Engine {
                 .collect();
             fast::Direct::new(&sparse, &rules, fo)
         });
-        let block1 = match (&direct, &fast_out, sparse.as_slice()) {
-            (Some(d), Some(fo), [Some(sp)]) => {
-                fast::Block1::new(sp, (cin[0].0, cin[0].1), &in_points, d, fo)
-            }
+        let block = match (&direct, &fast_out) {
+            (Some(d), Some(fo)) => sparse
+                .iter()
+                .map(Option::as_ref)
+                .collect::<Option<Vec<_>>>()
+                .and_then(|sp| fast::Block::new(&sp, &cin, &in_points, d, fo)),
             _ => None,
         };
         let compiled = Compiled {
             sparse,
             fast_out,
             direct,
-            block1,
+            block,
             inputs: cin,
             in_points,
             ante,
@@ -729,17 +731,17 @@ impl Engine {
             inputs.len(),
             out.len()
         );
-        if let Some(b) = &self.compiled.block1 {
-            // One input: the rows grouped by input cell, eight lanes at a time
-            // (`fast::Block1`); the rows without a direct value (nothing fired, a tiny area)
-            // as `infer_unchecked` does them.
+        if let Some(b) = &self.compiled.block {
+            // The rows grouped by their inputs' cells, eight lanes at a time (`fast::Block`);
+            // the rows without a direct value (nothing fired, a tiny area) as
+            // `infer_unchecked` does them.
             const CHUNK: usize = 64;
-            for (xs, os) in inputs.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
+            for (xs, os) in inputs.chunks(CHUNK * k).zip(out.chunks_mut(CHUNK)) {
                 let mut redo = [false; CHUNK];
                 b.infer_rows(xs, os, &mut redo[..os.len()]);
                 for (r, o) in os.iter_mut().enumerate() {
                     if redo[r] {
-                        *o = self.infer_small::<true>(&xs[r..r + 1]).value;
+                        *o = self.infer_small::<true>(&xs[r * k..(r + 1) * k]).value;
                     }
                 }
             }

@@ -1,6 +1,6 @@
-//! The direct path of a one-input engine (FLC_C's shape) over a block of rows: the rows of a
-//! block are grouped by the cell of their input (a counting sort), and each group runs
-//! eight lanes side by side through its cell's plan (its candidates, rules, consequents and
+//! The direct path over a block of rows (FLC_C's and FLC_T's shapes): the rows of a block are
+//! grouped by the combination of their inputs' cells, and each group runs eight lanes side
+//! by side through its combination's plan (its candidates, rules, consequents and
 //! overlapping pairs, known for the whole group), in loops without branches that the
 //! compiler turns into vector code. The same arithmetic as [`Direct::infer`] row by row, so
 //! the same bits.
@@ -11,76 +11,93 @@
 //! [`Pair::clipped`] become counts, which give the same index on a polyline that rises to its
 //! peak and then falls.
 
-use super::{piece, Direct, FastOutput, Pair, SparseInput, CANDS, NONE, SIXTH, TINY_AREA};
+use super::{
+    piece, Direct, FastOutput, Pair, SparseInput, CANDS, DIRECT_INPUTS, NONE, SIXTH, TINY_AREA,
+};
 
 /// Rows evaluated side by side.
 const W: usize = 8;
 /// Rows grouped at a time.
 const CHUNK: usize = 64;
-/// The most input cells (support ends + 1) the block path takes.
-const MAX_CELLS: usize = 33;
-/// The most consequents per cell the block path takes.
+/// The most consequents per combination the block path takes.
 const MAX_OUTS: usize = 8;
+/// Membership slots: `CANDS` per input.
+const SLOTS: usize = CANDS * DIRECT_INPUTS;
 
-/// A one-input engine's direct path as one plan per input cell.
+/// A direct path as one plan per combination of input cells.
 #[derive(Clone, Debug, PartialEq)]
-pub(in crate::fuzzy) struct Block1 {
-    lo: f64,
-    hi: f64,
-    ends: Vec<f64>,
-    cells: Vec<Plan>,
+pub(in crate::fuzzy) struct Block {
+    /// Per input: its range (inputs are clamped to it), its sorted support ends, its stride
+    /// in the combination index.
+    inputs: Vec<(f64, f64, Vec<f64>, usize)>,
+    combos: Vec<Plan>,
     out_lo: f64,
     out_hi: f64,
 }
 
-/// What can fire in one input cell: the candidates' points by slot (`None`: an empty slot,
-/// membership 0), the rules (antecedent slot, consequent slot), the consequents' clipped
-/// trapezoids (`a`, `b - a`, `d`, `d - c`) and the overlapping pairs (slot, slot, polyline),
-/// all in the row path's order.
+/// What can fire in one combination of input cells: the candidates' points by slot
+/// (`CANDS i + s` for input `i`; `None`: an empty slot, membership 0), the rules (antecedent
+/// slots, consequent slot), the consequents' clipped trapezoids (`a`, `b - a`, `d`, `d - c`)
+/// and the overlapping pairs (slot, slot, polyline), all in the row path's order.
 #[derive(Clone, Debug, PartialEq)]
 struct Plan {
-    cands: [Option<[f64; 4]>; CANDS],
-    rules: Vec<(usize, usize)>,
+    cands: Vec<Option<[f64; 4]>>,
+    rules: Vec<(Vec<usize>, usize)>,
     outs: Vec<[f64; 4]>,
     pairs: Vec<(usize, usize, Pair)>,
 }
 
-impl Block1 {
-    /// The plans of a one-input direct path, if its output has no term past the range (those
-    /// take `clipped_cut`), every rule has one antecedent and the cells fit `MAX_CELLS` and
-    /// `MAX_OUTS`.
+impl Block {
+    /// The plans of a direct path, if its output has no term past the range (those take
+    /// `clipped_cut`) and no combination has more than `MAX_OUTS` consequents.
     pub(in crate::fuzzy) fn new(
-        sparse: &SparseInput,
-        range: (f64, f64),
+        sparse: &[&SparseInput],
+        ranges: &[(f64, f64, usize, usize)],
         in_points: &[[f64; 4]],
         d: &Direct,
         out: &FastOutput,
-    ) -> Option<Block1> {
-        let n = sparse.cands.len();
-        if d.stride.len() != 1 || d.combos.len() != n || n > MAX_CELLS {
+    ) -> Option<Block> {
+        let k = sparse.len();
+        if k == 0 || k > DIRECT_INPUTS || d.stride.len() != k || ranges.len() != k {
             return None;
         }
         if out.terms.iter().any(|t| t.cut) {
             return None;
         }
-        let mut cells = Vec::with_capacity(n);
-        for (k, c) in d.combos.iter().enumerate() {
+        let inputs = (0..k)
+            .map(|i| {
+                (
+                    ranges[i].0,
+                    ranges[i].1,
+                    sparse[i].ends.clone(),
+                    d.stride[i],
+                )
+            })
+            .collect();
+        let mut combos = Vec::with_capacity(d.combos.len());
+        for (idx, c) in d.combos.iter().enumerate() {
             if c.outs.len() > MAX_OUTS {
                 return None;
             }
-            let mut cands = [None; CANDS];
-            for (s, &t) in sparse.cands[k].iter().enumerate() {
-                if t != NONE {
-                    cands[s] = Some(in_points[t as usize]);
+            let mut cands = vec![None; CANDS * k];
+            for (i, sp) in sparse.iter().enumerate() {
+                let cell = (idx / d.stride[i]) % sp.cands.len();
+                for (s, &t) in sp.cands[cell].iter().enumerate() {
+                    if t != NONE {
+                        cands[CANDS * i + s] = Some(in_points[t as usize]);
+                    }
                 }
             }
             let mut rules = Vec::with_capacity(c.rules.len());
             for r in &c.rules {
-                let a = r.ante[0] as usize;
-                if r.n_ante != 1 || a >= CANDS || cands[a].is_none() {
+                let ante: Vec<usize> = r.ante[..r.n_ante as usize]
+                    .iter()
+                    .map(|&a| a as usize)
+                    .collect();
+                if ante.iter().any(|&a| a >= CANDS * k || cands[a].is_none()) {
                     return None;
                 }
-                rules.push((a, r.out as usize));
+                rules.push((ante, r.out as usize));
             }
             let outs = c
                 .outs
@@ -95,30 +112,29 @@ impl Block1 {
                 .iter()
                 .map(|&(i, j, q)| (i as usize, j as usize, out.pairs[q as usize].clone()))
                 .collect();
-            cells.push(Plan {
+            combos.push(Plan {
                 cands,
                 rules,
                 outs,
                 pairs,
             });
         }
-        Some(Block1 {
-            lo: range.0,
-            hi: range.1,
-            ends: sparse.ends.clone(),
-            cells,
+        Some(Block {
+            inputs,
+            combos,
             out_lo: out.lo,
             out_hi: out.hi,
         })
     }
 
-    /// `out[r]`: [`Direct::infer`] of row `xs[r]` (the same bits); `redo[r]` set where it
-    /// gives `None` (nothing fired, or an area too small), for the caller's general path.
+    /// `out[r]`: [`Direct::infer`] of row `r` of `xs` (`k` inputs per row, row-major; the
+    /// same bits); `redo[r]` set where it gives `None` (nothing fired, or an area too
+    /// small), for the caller's general path.
     ///
     /// # Panics
-    /// If the lengths differ.
+    /// If the lengths do not match.
     pub(in crate::fuzzy) fn infer_rows(&self, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
-        assert!(xs.len() == out.len() && xs.len() == redo.len());
+        assert!(xs.len() == out.len() * self.inputs.len() && out.len() == redo.len());
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
@@ -146,55 +162,67 @@ impl Block1 {
         self.rows(xs, out, redo)
     }
 
-    /// Chunks of rows: their cells, grouped by cell, each group through its plan.
+    /// Chunks of rows: their combinations of cells, grouped, each group through its plan.
     #[inline(always)]
     fn rows(&self, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
+        let k = self.inputs.len();
         for ((xs, out), redo) in xs
-            .chunks(CHUNK)
+            .chunks(CHUNK * k)
             .zip(out.chunks_mut(CHUNK))
             .zip(redo.chunks_mut(CHUNK))
         {
-            let m = xs.len();
-            let mut x = [0.0f64; CHUNK];
-            for (v, &s) in x.iter_mut().zip(xs) {
-                *v = s.clamp(self.lo, self.hi);
-            }
-            // The cell: the number of ends <= x (`SparseInput::cell`).
-            let mut cell = [0usize; CHUNK];
-            if self.ends.len() <= 16 {
-                for &e in &self.ends {
-                    for r in 0..CHUNK {
-                        cell[r] += (e <= x[r]) as usize;
+            let m = out.len();
+            // Per input: the clamped values and the cells (`SparseInput::cell`).
+            let mut x = [[0.0f64; CHUNK]; DIRECT_INPUTS];
+            let mut combo = [0usize; CHUNK];
+            for (i, (lo, hi, ends, stride)) in self.inputs.iter().enumerate() {
+                let xi = &mut x[i];
+                for (r, v) in xi.iter_mut().enumerate().take(m) {
+                    *v = xs[r * k + i].clamp(*lo, *hi);
+                }
+                let mut cell = [0usize; CHUNK];
+                if ends.len() <= 16 {
+                    for &e in ends {
+                        for r in 0..CHUNK {
+                            cell[r] += (e <= xi[r]) as usize;
+                        }
+                    }
+                } else {
+                    for r in 0..m {
+                        cell[r] = ends.partition_point(|&e| e <= xi[r]);
                     }
                 }
-            } else {
-                for r in 0..m {
-                    cell[r] = self.ends.partition_point(|&e| e <= x[r]);
+                for r in 0..CHUNK {
+                    combo[r] += cell[r] * stride;
                 }
             }
-            // A counting sort of the rows by cell.
-            let mut count = [0usize; MAX_CELLS + 1];
-            for &c in &cell[..m] {
-                count[c + 1] += 1;
-            }
-            for c in 0..MAX_CELLS {
-                count[c + 1] += count[c];
-            }
-            let mut order = [0usize; CHUNK];
-            let mut next = count;
-            for (r, &c) in cell[..m].iter().enumerate() {
-                order[next[c]] = r;
-                next[c] += 1;
-            }
-            for (c, plan) in self.cells.iter().enumerate() {
-                let rows = &order[count[c]..count[c + 1]];
-                for lanes in rows.chunks(W) {
-                    let mut xl = [x[lanes[0]]; W];
-                    for (v, &r) in xl.iter_mut().zip(lanes) {
-                        *v = x[r];
+            // The rows grouped by combination: each ungrouped row's combination, gathered.
+            let mut done = [false; CHUNK];
+            let mut group = [0usize; CHUNK];
+            for first in 0..m {
+                if done[first] {
+                    continue;
+                }
+                let c = combo[first];
+                let mut n = 0;
+                for r in first..m {
+                    if combo[r] == c {
+                        group[n] = r;
+                        n += 1;
+                        done[r] = true;
+                    }
+                }
+                let plan = &self.combos[c];
+                for lanes in group[..n].chunks(W) {
+                    let mut xl = [[0.0f64; W]; DIRECT_INPUTS];
+                    for i in 0..k {
+                        xl[i] = [x[i][lanes[0]]; W];
+                        for (v, &r) in xl[i].iter_mut().zip(lanes) {
+                            *v = x[i][r];
+                        }
                     }
                     let (mut val, mut ok) = ([0.0f64; W], [false; W]);
-                    self.lanes(plan, &xl, &mut val, &mut ok);
+                    self.lanes(plan, &xl[..k], &mut val, &mut ok);
                     for (l, &r) in lanes.iter().enumerate() {
                         out[r] = val[l];
                         redo[r] = !ok[l];
@@ -204,15 +232,16 @@ impl Block1 {
         }
     }
 
-    /// Eight rows of one cell: the direct path's values and whether each has one.
+    /// Eight rows of one combination: the direct path's values and whether each has one.
     #[inline(always)]
-    fn lanes(&self, p: &Plan, x: &[f64; W], val: &mut [f64; W], ok: &mut [bool; W]) {
-        // Memberships of the cell's candidates (`super::super::membership`, as selects).
-        let mut cm = [[0.0f64; W]; CANDS];
-        for (cms, c) in cm.iter_mut().zip(&p.cands) {
+    fn lanes(&self, p: &Plan, x: &[[f64; W]], val: &mut [f64; W], ok: &mut [bool; W]) {
+        // Memberships of the candidates (`super::super::membership`, as selects).
+        let mut cm = [[0.0f64; W]; SLOTS];
+        for (slot, (cms, c)) in cm.iter_mut().zip(&p.cands).enumerate() {
             let Some([a, b, c, d]) = *c else { continue };
+            let xs = &x[slot / CANDS];
             for l in 0..W {
-                let xl = x[l];
+                let xl = xs[l];
                 // One division per lane: the rising edge's or the falling one's operands.
                 let rising = xl < b;
                 let num = if rising { xl - a } else { d - xl };
@@ -226,12 +255,18 @@ impl Block1 {
         }
         // Rules: each consequent slot's clip level, the max of its rules' memberships.
         let mut h = [[0.0f64; W]; MAX_OUTS];
-        for &(a, o) in &p.rules {
-            let (cms, hs) = (&cm[a], &mut h[o]);
+        for (ante, o) in &p.rules {
+            let mut s = [1.0f64; W];
+            for &a in ante {
+                let cms = &cm[a];
+                for l in 0..W {
+                    let m = cms[l];
+                    s[l] = if m < s[l] { m } else { s[l] };
+                }
+            }
+            let hs = &mut h[*o];
             for l in 0..W {
-                let m = cms[l];
-                let s = if m < 1.0 { m } else { 1.0 };
-                hs[l] = if s > hs[l] { s } else { hs[l] };
+                hs[l] = if s[l] > hs[l] { s[l] } else { hs[l] };
             }
         }
         // The clipped consequents (`OutTerm::clipped`), in slot order.
