@@ -236,18 +236,12 @@ impl PyFuzzyPolicy {
             return Err(PyValueError::new_err("observations must be finite"));
         }
         let n = a.shape()[0];
-        let rows: Vec<[f32; 4]> = a
-            .rows()
-            .into_iter()
-            .map(|r| [r[0], r[1], r[2], r[3]])
-            .collect();
-        let mut out = vec![0.0f32; n];
+        let flat: Vec<f32> = a.iter().copied().collect();
+        let mut acts = vec![0.0f64; n];
         let policy = &self.policy;
-        py.detach(|| {
-            for (o, r) in out.iter_mut().zip(&rows) {
-                *o = policy.act(r, output);
-            }
-        });
+        // The block form (FLC_T over all rows, then FLC_C): `act`'s bits, row by row.
+        py.detach(|| policy.act_block(&flat, &vec![true; n], &mut acts, output));
+        let out: Vec<f32> = acts.iter().map(|&v| v as f32).collect();
         let arr = PyArray1::from_vec(py, out);
         arr.reshape([n, 1])
     }
