@@ -237,3 +237,24 @@ def test_residual_zero_docks_every_paper_case():
             if term or trunc:
                 break
         assert info["outcome"] == "docked", (state, info)
+
+
+def test_fuzzy_policy_acts_on_a_batch_as_row_by_row():
+    """``_core.FuzzyPolicy.act`` on a batch (FLC_T and FLC_C through the engines' block
+    path, rows grouped by cell) gives the bits of acting on each observation alone: a row's
+    action does not depend on the rows around it. (The Rust tests compare the block path
+    with the row path itself.)"""
+    import numpy as np
+
+    from truck_env import _core
+
+    p = _core.FuzzyPolicy(_core.Engine.default("flc_t"), _core.Engine.default("flc_c"))
+    rng = np.random.default_rng(8)
+    obs = rng.uniform(-1.3, 1.3, (517, 4)).astype(np.float32)
+    obs[:40] *= 0.02  # near the dock: the small cells
+    for output in ("theta", "beta"):
+        batch = p.act(obs, output)
+        rows = np.concatenate([p.act(obs[i : i + 1], output) for i in range(len(obs))])
+        assert batch.shape == (517, 1) and batch.dtype == np.float32
+        assert np.array_equal(batch.view(np.uint32), rows.view(np.uint32)), output
+        assert np.ptp(batch) > 0.5
