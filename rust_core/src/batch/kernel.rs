@@ -580,11 +580,10 @@ impl Shared<'_> {
         }
     }
 
-    /// `prepare` in steer mode: the action is the steering angle and the step starts where
-    /// the env is (no tracker, no hitch), so the pass is plain copies and one select, without
-    /// `controls`' branches. The same values as the general loop, bit for bit.
+    /// What both fast forms of `prepare` copy: where each env's step starts (no hitch), its
+    /// potential and step count, and whether NextStep resets it.
     #[inline(always)]
-    fn prepare_steer(
+    fn copy_starts(
         &self,
         l: &Lanes<'_>,
         start: usize,
@@ -599,25 +598,36 @@ impl Shared<'_> {
             &l.alpha[r.clone()],
             &l.beta[r.clone()],
         );
-        let (phi, steps, outcome, actions) = (
-            &l.phi[r.clone()],
-            &l.steps[r.clone()],
-            &l.outcome[r.clone()],
-            &l.actions[r],
-        );
+        let (phi, steps, outcome) = (&l.phi[r.clone()], &l.steps[r.clone()], &l.outcome[r]);
         for k in 0..m {
-            let reset = next_step && outcome[k].is_done();
             sc.x0[k] = x[k];
             sc.y0[k] = y[k];
             sc.alpha0[k] = alpha[k];
             sc.beta0[k] = beta[k];
-            // An env that NextStep resets is stepped too (steering 0), and the step thrown
-            // away; its action may be anything, and is not used.
-            let theta = (actions[k].clamp(-1.0, 1.0) * MAX_ANGLE_DEG).to_radians();
-            sc.theta[k] = if reset { 0.0 } else { theta };
             sc.phi_prev[k] = phi[k];
             sc.steps_prev[k] = steps[k];
-            sc.reset[k] = reset as u32;
+            sc.reset[k] = (next_step && outcome[k].is_done()) as u32;
+        }
+    }
+
+    /// `prepare` in steer mode: the action is the steering angle and the step starts where
+    /// the env is (no tracker, no hitch), so the pass is plain copies and one select, without
+    /// `controls`' branches. The same values as the general loop, bit for bit.
+    #[inline(always)]
+    fn prepare_steer(
+        &self,
+        l: &Lanes<'_>,
+        start: usize,
+        m: usize,
+        sc: &mut Scratch,
+        next_step: bool,
+    ) {
+        self.copy_starts(l, start, m, sc, next_step);
+        for (k, &a) in l.actions[start..start + m].iter().enumerate() {
+            // An env that NextStep resets is stepped too (steering 0), and the step thrown
+            // away; its action may be anything, and is not used.
+            let theta = (a.clamp(-1.0, 1.0) * MAX_ANGLE_DEG).to_radians();
+            sc.theta[k] = if sc.reset[k] != 0 { 0.0 } else { theta };
         }
     }
 
@@ -637,30 +647,12 @@ impl Shared<'_> {
         next_step: bool,
         tracker: &dyn SetpointTracker,
     ) {
-        let r = start..start + m;
-        let (x, y, alpha, beta) = (
-            &l.x[r.clone()],
-            &l.y[r.clone()],
-            &l.alpha[r.clone()],
-            &l.beta[r.clone()],
-        );
-        let (phi, steps, outcome, actions) = (
-            &l.phi[r.clone()],
-            &l.steps[r.clone()],
-            &l.outcome[r.clone()],
-            &l.actions[r],
-        );
+        self.copy_starts(l, start, m, sc, next_step);
+        let (beta, actions) = (&l.beta[start..start + m], &l.actions[start..start + m]);
         let mut gamma = [0.0f64; BLOCK];
-        for k in 0..m {
-            sc.x0[k] = x[k];
-            sc.y0[k] = y[k];
-            sc.alpha0[k] = alpha[k];
-            sc.beta0[k] = beta[k];
+        for ((g, &a), &b) in gamma.iter_mut().zip(actions).zip(beta) {
             // Validated by the caller: finite.
-            gamma[k] = actions[k].clamp(-1.0, 1.0) * MAX_ANGLE_DEG - beta[k].to_degrees();
-            sc.phi_prev[k] = phi[k];
-            sc.steps_prev[k] = steps[k];
-            sc.reset[k] = (next_step && outcome[k].is_done()) as u32;
+            *g = a.clamp(-1.0, 1.0) * MAX_ANGLE_DEG - b.to_degrees();
         }
         let mut theta = [0.0f64; BLOCK];
         tracker.theta_deg_block(&gamma[..m], &mut theta[..m]);
