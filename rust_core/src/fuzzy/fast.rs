@@ -880,6 +880,14 @@ mod tests {
                 let rows = rows(&pts, k);
                 let mut block = vec![0.0; pts.len()];
                 e.infer_block(&rows, &mut block);
+                // Each row six times over: groups of one cell combination big enough for
+                // the lanes (`block::MIN_GROUP`), beside the scattered rows above.
+                let rep: Vec<f64> = rows
+                    .chunks_exact(k)
+                    .flat_map(|x| std::iter::repeat_n(x, 6).flatten().copied())
+                    .collect();
+                let mut block6 = vec![0.0; 6 * pts.len()];
+                e.infer_block(&rep, &mut block6);
                 let (lo, hi) = e.output().range();
                 for (r, x) in rows.chunks_exact(k).enumerate() {
                     let (f, g) = (e.infer_same_bits(x), e.infer_general(x));
@@ -895,6 +903,9 @@ mod tests {
                         g.value
                     );
                     prop_assert_eq!(block[r].to_bits(), u.value.to_bits());
+                    for v in &block6[6 * r..6 * r + 6] {
+                        prop_assert_eq!(v.to_bits(), u.value.to_bits(), "{:?}", x);
+                    }
                     // The closed form on all clip levels (engines without the direct path).
                     let d = e.infer_small::<true>(x);
                     prop_assert_eq!(d.fired, g.fired);

@@ -733,15 +733,19 @@ impl Engine {
         );
         if let Some(b) = &self.compiled.block {
             // The rows grouped by their inputs' cells, eight lanes at a time (`fast::Block`);
-            // the rows without a direct value (nothing fired, a tiny area) as
-            // `infer_unchecked` does them.
+            // the rows of small groups and those without a direct value (nothing fired, a
+            // tiny area) row by row, as `infer_unchecked` does them.
             const CHUNK: usize = 64;
             for (xs, os) in inputs.chunks(CHUNK * k).zip(out.chunks_mut(CHUNK)) {
                 let mut redo = [false; CHUNK];
                 b.infer_rows(xs, os, &mut redo[..os.len()]);
                 for (r, o) in os.iter_mut().enumerate() {
                     if redo[r] {
-                        *o = self.infer_small::<true>(&xs[r * k..(r + 1) * k]).value;
+                        let row = &xs[r * k..(r + 1) * k];
+                        *o = match self.infer_direct(row) {
+                            Some(v) => v,
+                            None => self.infer_small::<true>(row).value,
+                        };
                     }
                 }
             }

@@ -19,6 +19,10 @@ use super::{
 const W: usize = 8;
 /// Rows grouped at a time.
 const CHUNK: usize = 64;
+/// Groups smaller than this go back to the caller for the row path: a lane pass costs about
+/// as much as five rows of it (criterion, FLC_C and FLC_T), and scattered inputs (FLC_T's on
+/// random states) make many groups of one or two rows.
+const MIN_GROUP: usize = 5;
 /// The most consequents per combination the block path takes.
 const MAX_OUTS: usize = 8;
 /// Membership slots: `CANDS` per input.
@@ -128,8 +132,9 @@ impl Block {
     }
 
     /// `out[r]`: [`Direct::infer`] of row `r` of `xs` (`k` inputs per row, row-major; the
-    /// same bits); `redo[r]` set where it gives `None` (nothing fired, or an area too
-    /// small), for the caller's general path.
+    /// same bits); `redo[r]` set for the rows the caller takes the row path for: those whose
+    /// group of one cell combination is smaller than `MIN_GROUP`, and those the direct path
+    /// gives `None` (nothing fired, or an area too small).
     ///
     /// # Panics
     /// If the lengths do not match.
@@ -211,6 +216,12 @@ impl Block {
                         n += 1;
                         done[r] = true;
                     }
+                }
+                if n < MIN_GROUP {
+                    for &r in &group[..n] {
+                        redo[r] = true;
+                    }
+                    continue;
                 }
                 let plan = &self.combos[c];
                 for lanes in group[..n].chunks(W) {
