@@ -37,6 +37,8 @@ pub(in crate::fuzzy) struct Block {
     combos: Vec<Plan>,
     out_lo: f64,
     out_hi: f64,
+    /// The output's overlapping pairs (`FastOutput::pairs`), once: the plans index them.
+    pairs: Vec<Pair>,
 }
 
 /// What can fire in one combination of input cells: the candidates' points by slot
@@ -48,7 +50,8 @@ struct Plan {
     cands: Vec<Option<[f64; 4]>>,
     rules: Vec<(Vec<usize>, usize)>,
     outs: Vec<[f64; 4]>,
-    pairs: Vec<(usize, usize, Pair)>,
+    /// (slot, slot, index in `Block::pairs`)
+    pairs: Vec<(usize, usize, usize)>,
 }
 
 impl Block {
@@ -114,7 +117,7 @@ impl Block {
             let pairs = c
                 .pairs
                 .iter()
-                .map(|&(i, j, q)| (i as usize, j as usize, out.pairs[q as usize].clone()))
+                .map(|&(i, j, q)| (i as usize, j as usize, q as usize))
                 .collect();
             combos.push(Plan {
                 cands,
@@ -128,6 +131,7 @@ impl Block {
             combos,
             out_lo: out.lo,
             out_hi: out.hi,
+            pairs: out.pairs.clone(),
         })
     }
 
@@ -309,7 +313,7 @@ impl Block {
                     1.0
                 };
             }
-            self.pair_lanes(q, &hh, &on, &mut area, &mut moment);
+            self.pair_lanes(&self.pairs[*q], &hh, &on, &mut area, &mut moment);
         }
         // `FastOutput::finish`.
         for l in 0..W {
