@@ -741,20 +741,13 @@ impl Engine {
                 b.infer_rows(xs, os, &mut redo[..os.len()]);
                 for (r, o) in os.iter_mut().enumerate() {
                     if redo[r] {
-                        let row = &xs[r * k..(r + 1) * k];
-                        *o = match self.infer_direct(row) {
-                            Some(v) => v,
-                            None => self.infer_small::<true>(row).value,
-                        };
+                        *o = self.infer_direct_row(&xs[r * k..(r + 1) * k]);
                     }
                 }
             }
         } else if self.compiled.direct.is_some() {
             for (row, o) in inputs.chunks_exact(k).zip(out.iter_mut()) {
-                *o = match self.infer_direct(row) {
-                    Some(v) => v,
-                    None => self.infer_small::<true>(row).value,
-                };
+                *o = self.infer_direct_row(row);
             }
         } else if self.is_small() {
             for (row, o) in inputs.chunks_exact(k).zip(out.iter_mut()) {
@@ -764,6 +757,16 @@ impl Engine {
             for (row, o) in inputs.chunks_exact(k).zip(out.iter_mut()) {
                 *o = self.infer_general(row).value;
             }
+        }
+    }
+
+    /// One row of `infer_block` on an engine with the direct path: its centroid, else the
+    /// small path's value (as `infer_unchecked`).
+    #[inline(always)]
+    fn infer_direct_row(&self, row: &[f64]) -> f64 {
+        match self.infer_direct(row) {
+            Some(v) => v,
+            None => self.infer_small::<true>(row).value,
         }
     }
 
