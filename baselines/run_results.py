@@ -44,7 +44,7 @@ from truck_env.evaluation import (
 )
 from truck_env.evaluation import labels as labels_mod
 from truck_env.evaluation.robust import PERTURBATIONS, robustness
-from truck_env.training.config import eval_suites, load_config
+from truck_env.training.config import load_config, suite_labels
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -497,7 +497,7 @@ def _training(name: str) -> str:
     """A config's training line for RESULTS.md: start box, eval suites, the model it starts
     from."""
     cfg = load_config(HERE / "configs" / f"{name}.toml")
-    suites = [lb for lb, _, _ in eval_suites(cfg["eval"])]
+    suites = suite_labels(cfg["eval"])
     init = f", from `{os.path.relpath(cfg['init'], HERE.parent)}`" if "init" in cfg else ""
     return (f"`{name}` {cfg['env'].get('start', 'random (default box)')}, eval "
             f"{' + '.join(suites)}{init}")  # fmt: skip

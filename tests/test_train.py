@@ -477,3 +477,11 @@ def test_bad_init(tmp_path, line, match):
     p.write_text('algo = "DAgger"\nseed = 0\ntotal_timesteps = 1\ninit = "m.zip"\n')
     with pytest.raises(ValueError, match="not DAgger"):
         load_config(p)
+
+
+def test_suite_labels_are_eval_suites_labels():
+    from truck_env.training.config import eval_suites, suite_labels
+
+    for ev in ({}, {"suite": "hard"}, {"suites": ["hard", "random:strict", "grid:standard"]}):
+        assert suite_labels(ev) == [lb for lb, _, _ in eval_suites(ev)]
+    assert suite_labels({"suites": ["hard", "random:strict"]}) == ["hard", "random strict"]

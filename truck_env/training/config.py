@@ -71,15 +71,28 @@ def eval_suite(ev: dict[str, Any]):
 def eval_suites(ev: dict[str, Any]) -> list[tuple[str, Any, str]]:
     """The ``[eval]`` table's suites as (label, suite, tolerance): ``suites = ["hard",
     "random:strict"]`` or the single ``suite`` (default ``random``, the env's tolerance)."""
-    names = ev.get("suites") or [ev.get("suite", "random")]
     out = []
-    for item in names:
-        name, _, tol = str(item).partition(":")
+    for label, name, tol in _suite_names(ev):
         suite = make_suite(
             name, episodes=int(ev.get("episodes", 500)), seed=int(ev.get("seed", 12345))
         )
-        # labels as the reports name them: "hard", "random strict"
-        out.append((name + (" strict" if tol == "strict" else ""), suite, tol or ""))
+        out.append((label, suite, tol))
+    return out
+
+
+def suite_labels(ev: dict[str, Any]) -> list[str]:
+    """The ``[eval]`` table's suite labels, as ``eval_suites`` names them, without building
+    the suites."""
+    return [label for label, _, _ in _suite_names(ev)]
+
+
+def _suite_names(ev: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """(label, suite name, tolerance) per ``[eval]`` suite; labels as the reports name them:
+    "hard", "random strict"."""
+    out = []
+    for item in ev.get("suites") or [ev.get("suite", "random")]:
+        name, _, tol = str(item).partition(":")
+        out.append((name + (" strict" if tol == "strict" else ""), name, tol or ""))
     return out
 
 
