@@ -9,6 +9,7 @@ pub mod dynamics;
 pub mod error;
 pub mod fuzzy;
 pub mod infeasible;
+pub mod isa;
 pub mod planner;
 pub mod seeding;
 pub mod task;

@@ -7,6 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use super::{Autoreset, Outputs};
 use crate::control::{controls, ActionMode, SetpointTracker, MAX_ANGLE_DEG};
 use crate::dynamics::{step_in_range, Model, State};
+use crate::isa::KernelIsa;
 use crate::task::{
     judge, observe, potential, reward, sample_state, start_of_step, terminal_bonus, Extras,
     Outcome, TaskConfig, OBS_DIM,
@@ -263,70 +264,6 @@ impl Scratch {
             beta: self.beta1[k],
         }
     }
-}
-
-/// The builds of the vectorised pass. They round every lane as scalar code does (IEEE
-/// operations, no contraction into FMA), so they give the same bits on every x86-64 CPU
-/// (tested); the bench prints which one ran beside its figures.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum KernelIsa {
-    /// The target's baseline: SSE2 on x86-64, 2 lanes of f64.
-    Baseline,
-    /// AVX2, 4 lanes.
-    Avx2,
-    /// AVX-512 (F, DQ, VL and BW), 8 lanes.
-    Avx512,
-}
-
-impl KernelIsa {
-    /// Every build, from the baseline up.
-    pub const ALL: [KernelIsa; 3] = [KernelIsa::Baseline, KernelIsa::Avx2, KernelIsa::Avx512];
-
-    /// `"baseline"`, `"avx2"` or `"avx512"`.
-    pub fn name(self) -> &'static str {
-        match self {
-            KernelIsa::Baseline => "baseline",
-            KernelIsa::Avx2 => "avx2",
-            KernelIsa::Avx512 => "avx512",
-        }
-    }
-
-    /// Whether this CPU runs this build (std caches the detection).
-    pub fn supported(self) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            match self {
-                KernelIsa::Baseline => true,
-                KernelIsa::Avx2 => has!("avx2"),
-                KernelIsa::Avx512 => {
-                    has!("avx2")
-                        && has!("avx512f")
-                        && has!("avx512dq")
-                        && has!("avx512vl")
-                        && has!("avx512bw")
-                }
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            self == KernelIsa::Baseline
-        }
-    }
-
-    /// The widest build this CPU runs: what a `Batch` steps with unless told otherwise.
-    pub fn detect() -> KernelIsa {
-        *KernelIsa::ALL
-            .iter()
-            .rev()
-            .find(|k| k.supported())
-            .unwrap_or(&KernelIsa::Baseline)
-    }
-}
-
-/// The name of the build this CPU runs by default ([`KernelIsa::detect`]).
-pub fn kernel_isa() -> &'static str {
-    KernelIsa::detect().name()
 }
 
 /// The vectorised pass over a block's `m` envs: every env's step (exactly `dynamics::step`,

@@ -45,6 +45,7 @@ use rand_core::SeedableRng;
 use crate::control::{check_tracker, ActionMode, SetpointTracker};
 use crate::dynamics::{Params, State};
 use crate::error::{Error, Result};
+pub use crate::isa::{kernel_isa, KernelIsa};
 use crate::task::{
     action_to_deg, observe, potential, sample_state, Extras, ExtrasSnapshot, Outcome, ResetRange,
     TaskConfig, OBS_DIM,
@@ -52,7 +53,6 @@ use crate::task::{
 pub use episodes::{
     run_episodes, run_episodes_blocks, run_episodes_seeded, run_episodes_with, EpisodeRecord,
 };
-pub use kernel::{kernel_isa, KernelIsa};
 use kernel::{Lanes, Shared};
 use tuner::Tuner;
 

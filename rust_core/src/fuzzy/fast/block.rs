@@ -11,6 +11,8 @@
 //! [`Pair::clipped`] become counts, which give the same index on a polyline that rises to its
 //! peak and then falls.
 
+use crate::isa::KernelIsa;
+
 use super::{
     piece, Direct, FastOutput, Pair, SparseInput, CANDS, DIRECT_INPUTS, NONE, SIXTH, TINY_AREA,
 };
@@ -146,14 +148,11 @@ impl Block {
         assert!(xs.len() == out.len() * self.inputs.len() && out.len() == redo.len());
         #[cfg(target_arch = "x86_64")]
         {
-            use std::arch::is_x86_feature_detected as has;
-            if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw") {
-                // SAFETY: the CPU has the features, checked just above.
-                return unsafe { self.rows_avx512(xs, out, redo) };
-            }
-            if has!("avx2") {
-                // SAFETY: as above.
-                return unsafe { self.rows_avx2(xs, out, redo) };
+            match KernelIsa::detect() {
+                // SAFETY: `detect` returns only a build the CPU supports.
+                KernelIsa::Avx512 => return unsafe { self.rows_avx512(xs, out, redo) },
+                KernelIsa::Avx2 => return unsafe { self.rows_avx2(xs, out, redo) },
+                KernelIsa::Baseline => {}
             }
         }
         self.rows(xs, out, redo)
