@@ -401,40 +401,51 @@ impl FuzzyObsPolicy {
 
     /// [`FuzzyObsPolicy::act`] for a block: `obs` holds one observation per slot (4 values
     /// each), `live` which slots to act on; `out[i]` gets slot `i`'s action (as `f64`, the
-    /// `f32` value `act` gives), 0 for a slot that is not live. FLC_T runs over the block
-    /// first and FLC_C after it, so no slot's FLC_C waits on its own FLC_T and the processor
-    /// overlaps the slots' calls; the arithmetic per slot is `act`'s, so are the bits.
+    /// `f32` value `act` gives), 0 for a slot that is not live. Per 64 slots, FLC_T runs over
+    /// them first (`FlcT::beta_ref_deg_block`) and FLC_C after it (`FlcC::theta_deg_block`),
+    /// both through `Engine::infer_block` (rows of one input cell combination side by side),
+    /// so no slot's FLC_C waits on its own FLC_T; the arithmetic per slot is `act`'s, so are
+    /// the bits.
     ///
     /// # Panics
     /// If `obs.len() != 4 * out.len()` or `live.len() != out.len()`.
     pub fn act_block(&self, obs: &[f32], live: &[bool], out: &mut [f64], output: PolicyOutput) {
         assert_eq!(obs.len(), 4 * out.len(), "act_block: obs and out lengths");
         assert_eq!(live.len(), out.len(), "act_block: live and out lengths");
-        // Pass 1: beta' in degrees (0 for the slots not acted on), FLC_T on the whole block
-        // (`infer_block`: `beta_ref_of`'s bits).
         const CHUNK: usize = 64;
         let (mut xs, mut alphas) = ([0.0f64; CHUNK], [0.0f64; CHUNK]);
+        let (mut beta, mut gamma) = ([0.0f64; CHUNK], [0.0f64; CHUNK]);
         for ((obs, out), live) in obs
             .chunks(4 * CHUNK)
             .zip(out.chunks_mut(CHUNK))
             .zip(live.chunks(CHUNK))
         {
             let m = out.len();
+            // beta' in degrees (`beta_ref_of`'s bits).
             for (k, r) in obs.chunks_exact(4).enumerate() {
                 xs[k] = r[0] as f64 * self.x_limit;
                 alphas[k] = r[2] as f64 * 180.0;
             }
-            self.flc_t.beta_ref_deg_block(&xs[..m], &alphas[..m], out);
-            for (o, &l) in out.iter_mut().zip(live) {
-                if !l {
-                    *o = 0.0;
+            self.flc_t
+                .beta_ref_deg_block(&xs[..m], &alphas[..m], &mut beta[..m]);
+            // The action from beta' (`action_from`'s bits).
+            let deg: &[f64] = match output {
+                PolicyOutput::Theta => {
+                    for (k, r) in obs.chunks_exact(4).enumerate() {
+                        gamma[k] = beta[k] - r[3] as f64 * self.jackknife;
+                    }
+                    let (g, t) = (&gamma[..m], &mut xs[..m]);
+                    self.flc_c.theta_deg_block(g, t);
+                    t
                 }
-            }
-        }
-        // Pass 2: the action, from beta'.
-        for ((o, r), &l) in out.iter_mut().zip(obs.chunks_exact(4)).zip(live) {
-            if l {
-                *o = self.action_from(*o, r, output) as f64;
+                PolicyOutput::Beta => &beta[..m],
+            };
+            for ((o, &d), &l) in out.iter_mut().zip(deg).zip(live) {
+                *o = if l {
+                    (d / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32 as f64
+                } else {
+                    0.0
+                };
             }
         }
     }
