@@ -25,6 +25,9 @@ const CHUNK: usize = 64;
 /// as much as five rows of it (criterion, FLC_C and FLC_T), and scattered inputs (FLC_T's on
 /// random states) make many groups of one or two rows.
 const MIN_GROUP: usize = 5;
+/// The most cell combinations the block path takes (its rows are grouped by a count per
+/// combination).
+const HIST: usize = 1024;
 /// The most consequents per combination the block path takes.
 const MAX_OUTS: usize = 8;
 /// Membership slots: `CANDS` per input.
@@ -58,7 +61,8 @@ struct Plan {
 
 impl Block {
     /// The plans of a direct path, if its output has no term past the range (those take
-    /// `clipped_cut`) and no combination has more than `MAX_OUTS` consequents.
+    /// `clipped_cut`), it has at most `HIST` combinations and none has more than `MAX_OUTS`
+    /// consequents.
     pub(in crate::fuzzy) fn new(
         sparse: &[&SparseInput],
         ranges: &[(f64, f64, usize, usize)],
@@ -70,7 +74,7 @@ impl Block {
         if k == 0 || k > DIRECT_INPUTS || d.stride.len() != k || ranges.len() != k {
             return None;
         }
-        if out.terms.iter().any(|t| t.cut) {
+        if out.terms.iter().any(|t| t.cut) || d.combos.len() > HIST {
             return None;
         }
         let inputs = (0..k)
@@ -204,42 +208,52 @@ impl Block {
                     combo[r] += cell[r] * stride;
                 }
             }
-            // The rows grouped by combination: each ungrouped row's combination, gathered.
-            let mut done = [false; CHUNK];
-            let mut group = [0usize; CHUNK];
-            for first in 0..m {
-                if done[first] {
-                    continue;
-                }
-                let c = combo[first];
-                let mut n = 0;
-                for r in first..m {
-                    if combo[r] == c {
-                        group[n] = r;
-                        n += 1;
-                        done[r] = true;
-                    }
-                }
-                if n < MIN_GROUP {
-                    for &r in &group[..n] {
-                        redo[r] = true;
-                    }
-                    continue;
-                }
+            // The rows grouped by combination without a branch on the data (the inputs of a
+            // chunk scatter, and a scan per group mispredicted about every other row): a
+            // count per combination, then each row's place in `order`, the groups of at
+            // least `MIN_GROUP` rows one after the other in the order of their first rows,
+            // each group's rows ascending. The rows of smaller groups take the row path.
+            let mut count = [0u8; HIST];
+            for &c in &combo[..m] {
+                count[c % HIST] += 1;
+            }
+            // `cursor[c]`: the next place of combination c's rows (`UNSEEN` before its first).
+            const UNSEEN: u8 = u8::MAX;
+            let mut cursor = [UNSEEN; HIST];
+            // One more place, where the rows of small groups are put.
+            let mut order = [0u8; CHUNK + 1];
+            let mut groups = [(0usize, 0u8, 0u8); CHUNK];
+            let (mut n_groups, mut next) = (0usize, 0u8);
+            for (r, &c) in combo[..m].iter().enumerate() {
+                let c = c % HIST;
+                let n = count[c];
+                let big = n as usize >= MIN_GROUP;
+                let first = cursor[c] == UNSEEN;
+                let opens = big & first;
+                groups[n_groups] = (c, next, n);
+                n_groups += opens as usize;
+                let at = if first { next } else { cursor[c] };
+                next += if opens { n } else { 0 };
+                order[if big { at as usize } else { CHUNK }] = r as u8;
+                cursor[c] = if big { at + 1 } else { cursor[c] };
+                redo[r] = !big;
+            }
+            for &(c, start, n) in &groups[..n_groups] {
+                let group = &order[start as usize..start as usize + n as usize];
                 let plan = &self.combos[c];
-                for lanes in group[..n].chunks(W) {
+                for lanes in group.chunks(W) {
                     let mut xl = [[0.0f64; W]; DIRECT_INPUTS];
                     for i in 0..k {
-                        xl[i] = [x[i][lanes[0]]; W];
+                        xl[i] = [x[i][lanes[0] as usize]; W];
                         for (v, &r) in xl[i].iter_mut().zip(lanes) {
-                            *v = x[i][r];
+                            *v = x[i][r as usize];
                         }
                     }
                     let (mut val, mut ok) = ([0.0f64; W], [false; W]);
                     self.lanes(plan, &xl[..k], &mut val, &mut ok);
                     for (l, &r) in lanes.iter().enumerate() {
-                        out[r] = val[l];
-                        redo[r] = !ok[l];
+                        out[r as usize] = val[l];
+                        redo[r as usize] = !ok[l];
                     }
                 }
             }
