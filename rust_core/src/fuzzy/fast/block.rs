@@ -268,17 +268,27 @@ impl Block {
         for (slot, (cms, c)) in cm.iter_mut().zip(&p.cands).enumerate() {
             let Some([a, b, c, d]) = *c else { continue };
             let xs = &x[slot / CANDS];
+            // One division per lane: the rising edge's or the falling one's operands. The
+            // operands are chosen in a loop of their own, so the divisions are one vector
+            // division (in one loop with the selects, the compiler turned the choice into
+            // branches on the data, each with its own scalar division).
+            let (mut num, mut den) = ([0.0f64; W], [0.0f64; W]);
+            for l in 0..W {
+                let rising = xs[l] < b;
+                num[l] = if rising { xs[l] - a } else { d - xs[l] };
+                den[l] = if rising { b - a } else { d - c };
+            }
+            let mut edge = [0.0f64; W];
+            for l in 0..W {
+                edge[l] = num[l] / den[l];
+            }
             for l in 0..W {
                 let xl = xs[l];
-                // One division per lane: the rising edge's or the falling one's operands.
                 let rising = xl < b;
-                let num = if rising { xl - a } else { d - xl };
-                let den = if rising { b - a } else { d - c };
-                let edge = num / den;
-                let v = if xl < d { edge } else { 0.0 };
+                let v = if xl < d { edge[l] } else { 0.0 };
                 let v = if xl <= c { 1.0 } else { v };
-                let v = if rising { edge } else { v };
-                cms[l] = if xl < a || xl > d { 0.0 } else { v };
+                let v = if rising { edge[l] } else { v };
+                cms[l] = if (xl < a) | (xl > d) { 0.0 } else { v };
             }
         }
         // Rules: each consequent slot's clip level, the max of its rules' memberships.
@@ -318,20 +328,18 @@ impl Block {
             let mut hh = [0.0f64; W];
             let mut on = [false; W];
             for l in 0..W {
-                on[l] = hi_[l] > 0.0 && hj[l] > 0.0;
+                // `&`, not `&&`, and the level taken unconditionally: no branch per lane.
+                on[l] = (hi_[l] > 0.0) & (hj[l] > 0.0);
+                let level = hi_[l].min(hj[l]).min(1.0);
                 // A lane that is off computes at level 1 (any level works) and drops it.
-                hh[l] = if on[l] {
-                    hi_[l].min(hj[l]).min(1.0)
-                } else {
-                    1.0
-                };
+                hh[l] = if on[l] { level } else { 1.0 };
             }
             self.pair_lanes(&self.pairs[*q], &hh, &on, &mut area, &mut moment);
         }
         // `FastOutput::finish`.
         for l in 0..W {
             let (a, m) = (area[l], moment[l]);
-            ok[l] = a >= TINY_AREA && a.is_finite() && m.is_finite();
+            ok[l] = (a >= TINY_AREA) & a.is_finite() & m.is_finite();
             val[l] = (m / a).clamp(self.out_lo, self.out_hi);
         }
     }
@@ -364,29 +372,35 @@ impl Block {
                 mp1[l] -= (g < hh[l]) as usize;
             }
         }
+        // The two vertices' values, loaded by index (the counts are at most `last`): the
+        // same values a select per vertex picks, with no pass over the vertices.
+        let (y, g, cum, rcum) = (
+            &q.y[..=last],
+            &q.g[..=last],
+            &q.cum[..=last],
+            &q.rcum[..=last],
+        );
+        // `inv` of the segment that starts at a vertex (0 at the last one) and of the one that
+        // ends at it (0 at the first one); `last >= 1`, as a pair's first vertex is at level 0
+        // and its peak above it.
+        let inv = &q.inv[..last];
         let (mut y0, mut g0, mut inv0, mut ca, mut cmo) =
             ([0.0f64; W], [0.0; W], [0.0; W], [0.0; W], [0.0; W]);
         let (mut y1, mut g1, mut inv1, mut ra, mut rmo) =
             ([0.0f64; W], [0.0; W], [0.0; W], [0.0; W], [0.0; W]);
-        for v in 0..=last {
-            let (y, g, c, r) = (q.y[v], q.g[v], q.cum[v], q.rcum[v]);
-            // `inv` of segment v - 1 (the one that ends at v) for the right side.
-            let inv_r = if v > 0 { q.inv[v - 1] } else { 0.0 };
-            let inv_l = if v < last { q.inv[v] } else { 0.0 };
-            for l in 0..W {
-                let lk = km1[l] == v;
-                y0[l] = if lk { y } else { y0[l] };
-                g0[l] = if lk { g } else { g0[l] };
-                inv0[l] = if lk { inv_l } else { inv0[l] };
-                ca[l] = if lk { c.0 } else { ca[l] };
-                cmo[l] = if lk { c.1 } else { cmo[l] };
-                let rk = mp1[l] == v;
-                y1[l] = if rk { y } else { y1[l] };
-                g1[l] = if rk { g } else { g1[l] };
-                inv1[l] = if rk { inv_r } else { inv1[l] };
-                ra[l] = if rk { r.0 } else { ra[l] };
-                rmo[l] = if rk { r.1 } else { rmo[l] };
-            }
+        for l in 0..W {
+            let k = km1[l].min(last);
+            y0[l] = y[k];
+            g0[l] = g[k];
+            let iv = inv[k.min(last - 1)];
+            inv0[l] = if k < last { iv } else { 0.0 };
+            (ca[l], cmo[l]) = cum[k];
+            let m = mp1[l].min(last);
+            y1[l] = y[m];
+            g1[l] = g[m];
+            let iv = inv[m.max(1) - 1];
+            inv1[l] = if m > 0 { iv } else { 0.0 };
+            (ra[l], rmo[l]) = rcum[m];
         }
         let full = q.cum[last];
         for l in 0..W {
