@@ -194,7 +194,7 @@ impl FlcT {
     /// If the lengths differ.
     pub fn beta_ref_deg_block(&self, xs: &[f64], alphas_deg: &[f64], out: &mut [f64]) {
         assert!(xs.len() == out.len() && alphas_deg.len() == out.len());
-        const CHUNK: usize = 64;
+        const CHUNK: usize = crate::fuzzy::BLOCK_ROWS;
         let mut rows = [0.0f64; 2 * CHUNK];
         for ((xs, al), out) in xs
             .chunks(CHUNK)
@@ -401,7 +401,7 @@ impl FuzzyObsPolicy {
 
     /// [`FuzzyObsPolicy::act`] for a block: `obs` holds one observation per slot (4 values
     /// each), `live` which slots to act on; `out[i]` gets slot `i`'s action (as `f64`, the
-    /// `f32` value `act` gives), 0 for a slot that is not live. Per 64 slots, FLC_T runs over
+    /// `f32` value `act` gives), 0 for a slot that is not live. Per `BLOCK_ROWS` slots, FLC_T runs over
     /// them first (`FlcT::beta_ref_deg_block`) and FLC_C after it (`FlcC::theta_deg_block`),
     /// both through `Engine::infer_block` (rows of one input cell combination side by side),
     /// so no slot's FLC_C waits on its own FLC_T; the arithmetic per slot is `act`'s, so are
@@ -412,7 +412,7 @@ impl FuzzyObsPolicy {
     pub fn act_block(&self, obs: &[f32], live: &[bool], out: &mut [f64], output: PolicyOutput) {
         assert_eq!(obs.len(), 4 * out.len(), "act_block: obs and out lengths");
         assert_eq!(live.len(), out.len(), "act_block: live and out lengths");
-        const CHUNK: usize = 64;
+        const CHUNK: usize = crate::fuzzy::BLOCK_ROWS;
         let (mut xs, mut alphas) = ([0.0f64; CHUNK], [0.0f64; CHUNK]);
         let (mut beta, mut gamma) = ([0.0f64; CHUNK], [0.0f64; CHUNK]);
         for ((obs, out), live) in obs

@@ -958,7 +958,7 @@ mod tests {
                 }
             }
             xs.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, 1e300]);
-            for len in [1, 7, 8, 9, 63, 64, 65, xs.len()] {
+            for len in [1, 7, 8, 9, 63, 64, 65, 1023, 1024, 1025, xs.len()] {
                 for chunk in xs.chunks(len) {
                     let mut out = vec![0.0; chunk.len()];
                     e.infer_block(chunk, &mut out);
@@ -973,7 +973,8 @@ mod tests {
 
     /// The shipped FLC_T takes the lane path too, and on a grid through every kink of both
     /// inputs, past the ranges, with NaN and the infinities, `infer_block` gives
-    /// `infer_unchecked`'s bits row by row, for several block lengths.
+    /// `infer_unchecked`'s bits row by row, for block lengths below, at and past the rows
+    /// it groups at a time.
     #[test]
     fn lane_path_is_infer_unchecked_on_flc_t() {
         let e = crate::control::default_flc_t();
@@ -996,7 +997,8 @@ mod tests {
             .iter()
             .flat_map(|&x| b.iter().flat_map(move |&y| [x, y]))
             .collect();
-        for len in [1, 9, 64, 1000] {
+        // Up to `BLOCK_ROWS` rows are grouped at a time; the whole grid is many of those.
+        for len in [1, 9, 64, 1000, 1024, 1025, rows.len() / 2] {
             for chunk in rows.chunks(2 * len) {
                 let mut out = vec![0.0; chunk.len() / 2];
                 e.infer_block(chunk, &mut out);

@@ -34,6 +34,9 @@ mod fll;
 use crate::error::{Error, Result};
 use std::fmt;
 
+/// Rows per call worth giving [`Engine::infer_block`]: it groups up to this many rows at a
+/// time by their inputs' cells, and the larger the groups, the more rows take its lanes.
+pub const BLOCK_ROWS: usize = 1024;
 /// Most input variables an engine may have.
 pub const MAX_INPUTS: usize = 16;
 /// Most terms over all input variables together.
@@ -735,7 +738,7 @@ impl Engine {
             // The rows grouped by their inputs' cells, eight lanes at a time (`fast::Block`);
             // the rows of small groups and those without a direct value (nothing fired, a
             // tiny area) row by row, as `infer_unchecked` does them.
-            const CHUNK: usize = 64;
+            const CHUNK: usize = BLOCK_ROWS;
             for (xs, os) in inputs.chunks(CHUNK * k).zip(out.chunks_mut(CHUNK)) {
                 let mut redo = [false; CHUNK];
                 b.infer_rows(xs, os, &mut redo[..os.len()]);

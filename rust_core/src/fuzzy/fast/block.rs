@@ -19,12 +19,15 @@ use super::{
 
 /// Rows evaluated side by side.
 const W: usize = 8;
-/// Rows grouped at a time.
-const CHUNK: usize = 64;
+/// Rows grouped at a time: the more, the larger the groups (FLC_T's inputs on random states
+/// scatter over its cell combinations; in chunks of 64, a third of its rows were in groups
+/// too small for the lanes). Callers pass blocks of up to this many rows.
+pub(in crate::fuzzy) const CHUNK: usize = super::super::BLOCK_ROWS;
 /// Groups smaller than this go back to the caller for the row path: a lane pass costs about
-/// as much as five rows of it (criterion, FLC_C and FLC_T), and scattered inputs (FLC_T's on
-/// random states) make many groups of one or two rows.
-const MIN_GROUP: usize = 5;
+/// as much as three rows of it (in the fused cascade's episodes, FLC_C and FLC_T; 3 ran
+/// faster there than 2, 4 or 5), and scattered inputs (FLC_T's on random states) make many
+/// groups of one or two rows.
+const MIN_GROUP: usize = 3;
 /// The most cell combinations the block path takes (its rows are grouped by a count per
 /// combination).
 const HIST: usize = 1024;
@@ -184,27 +187,31 @@ impl Block {
             .zip(redo.chunks_mut(CHUNK))
         {
             let m = out.len();
+            // The rows the loops below run over: whole vectors (the rows past `m` are 0).
+            let mv = m.next_multiple_of(W).min(CHUNK);
             // Per input: the clamped values and the cells (`SparseInput::cell`).
             let mut x = [[0.0f64; CHUNK]; DIRECT_INPUTS];
-            let mut combo = [0usize; CHUNK];
+            let mut combo = [0u16; CHUNK];
             for (i, (lo, hi, ends, stride)) in self.inputs.iter().enumerate() {
                 let xi = &mut x[i];
                 for (r, v) in xi.iter_mut().enumerate().take(m) {
                     *v = xs[r * k + i].clamp(*lo, *hi);
                 }
-                let mut cell = [0usize; CHUNK];
+                let mut cell = [0u16; CHUNK];
                 if ends.len() <= 16 {
                     for &e in ends {
-                        for r in 0..CHUNK {
-                            cell[r] += (e <= xi[r]) as usize;
+                        for r in 0..mv {
+                            cell[r] += (e <= xi[r]) as u16;
                         }
                     }
                 } else {
                     for r in 0..m {
-                        cell[r] = ends.partition_point(|&e| e <= xi[r]);
+                        cell[r] = ends.partition_point(|&e| e <= xi[r]) as u16;
                     }
                 }
-                for r in 0..CHUNK {
+                // `stride` times a cell is below `HIST` (checked when built).
+                let stride = *stride as u16;
+                for r in 0..mv {
                     combo[r] += cell[r] * stride;
                 }
             }
@@ -213,34 +220,34 @@ impl Block {
             // count per combination, then each row's place in `order`, the groups of at
             // least `MIN_GROUP` rows one after the other in the order of their first rows,
             // each group's rows ascending. The rows of smaller groups take the row path.
-            let mut count = [0u8; HIST];
+            let mut count = [0u16; HIST];
             for &c in &combo[..m] {
-                count[c % HIST] += 1;
+                count[c as usize % HIST] += 1;
             }
             // `cursor[c]`: the next place of combination c's rows (`UNSEEN` before its first).
-            const UNSEEN: u8 = u8::MAX;
+            const UNSEEN: u16 = u16::MAX;
             let mut cursor = [UNSEEN; HIST];
             // One more place, where the rows of small groups are put.
-            let mut order = [0u8; CHUNK + 1];
-            let mut groups = [(0usize, 0u8, 0u8); CHUNK];
-            let (mut n_groups, mut next) = (0usize, 0u8);
+            let mut order = [0u16; CHUNK + 1];
+            let mut groups = [(0u16, 0u16, 0u16); HIST];
+            let (mut n_groups, mut next) = (0usize, 0u16);
             for (r, &c) in combo[..m].iter().enumerate() {
-                let c = c % HIST;
+                let c = c as usize % HIST;
                 let n = count[c];
                 let big = n as usize >= MIN_GROUP;
                 let first = cursor[c] == UNSEEN;
                 let opens = big & first;
-                groups[n_groups] = (c, next, n);
+                groups[n_groups % HIST] = (c as u16, next, n);
                 n_groups += opens as usize;
                 let at = if first { next } else { cursor[c] };
                 next += if opens { n } else { 0 };
-                order[if big { at as usize } else { CHUNK }] = r as u8;
+                order[if big { at as usize } else { CHUNK }] = r as u16;
                 cursor[c] = if big { at + 1 } else { cursor[c] };
                 redo[r] = !big;
             }
             for &(c, start, n) in &groups[..n_groups] {
                 let group = &order[start as usize..start as usize + n as usize];
-                let plan = &self.combos[c];
+                let plan = &self.combos[c as usize];
                 for lanes in group.chunks(W) {
                     let mut xl = [[0.0f64; W]; DIRECT_INPUTS];
                     for i in 0..k {
