@@ -36,6 +36,39 @@ const MAX_OUTS: usize = 8;
 /// Membership slots: `CANDS` per input.
 const SLOTS: usize = CANDS * DIRECT_INPUTS;
 
+/// `Scratch::cursor` of a combination with no row placed yet.
+const UNSEEN: u16 = u16::MAX;
+
+/// What `Block::rows` works in, one per thread (`SCRATCH`): 40 KB that a call would
+/// otherwise zero on its stack every time (a tenth of the fused cascade's time, most of it
+/// for blocks far shorter than `CHUNK`). Between calls, `count` is all 0 and `cursor` all
+/// `UNSEEN` (each chunk resets the entries it used); `dirty` says a call unwound first.
+struct Scratch {
+    x: [[f64; CHUNK]; DIRECT_INPUTS],
+    combo: [u16; CHUNK],
+    cell: [u16; CHUNK],
+    count: [u16; HIST],
+    cursor: [u16; HIST],
+    /// The rows of each group in turn, and one place more for the rows of small groups.
+    order: [u16; CHUNK + 1],
+    /// (combination, start in `order`, rows)
+    groups: [(u16, u16, u16); HIST],
+    dirty: bool,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Box<Scratch>> = std::cell::RefCell::new(Box::new(Scratch {
+        x: [[0.0; CHUNK]; DIRECT_INPUTS],
+        combo: [0; CHUNK],
+        cell: [0; CHUNK],
+        count: [0; HIST],
+        cursor: [UNSEEN; HIST],
+        order: [0; CHUNK + 1],
+        groups: [(0, 0, 0); HIST],
+        dirty: false,
+    }));
+}
+
 /// A direct path as one plan per combination of input cells.
 #[derive(Clone, Debug, PartialEq)]
 pub(in crate::fuzzy) struct Block {
@@ -153,51 +186,69 @@ impl Block {
     /// If the lengths do not match.
     pub(in crate::fuzzy) fn infer_rows(&self, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
         assert!(xs.len() == out.len() * self.inputs.len() && out.len() == redo.len());
-        #[cfg(target_arch = "x86_64")]
-        {
-            match KernelIsa::detect() {
-                // SAFETY: `detect` returns only a build the CPU supports.
-                KernelIsa::Avx512 => return unsafe { self.rows_avx512(xs, out, redo) },
-                KernelIsa::Avx2 => return unsafe { self.rows_avx2(xs, out, redo) },
-                KernelIsa::Baseline => {}
+        SCRATCH.with_borrow_mut(|s| {
+            #[cfg(target_arch = "x86_64")]
+            {
+                match KernelIsa::detect() {
+                    // SAFETY: `detect` returns only a build the CPU supports.
+                    KernelIsa::Avx512 => return unsafe { self.rows_avx512(s, xs, out, redo) },
+                    KernelIsa::Avx2 => return unsafe { self.rows_avx2(s, xs, out, redo) },
+                    KernelIsa::Baseline => {}
+                }
             }
-        }
-        self.rows(xs, out, redo)
+            self.rows(s, xs, out, redo)
+        })
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
-    unsafe fn rows_avx512(&self, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
-        self.rows(xs, out, redo)
+    unsafe fn rows_avx512(&self, s: &mut Scratch, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
+        self.rows(s, xs, out, redo)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn rows_avx2(&self, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
-        self.rows(xs, out, redo)
+    unsafe fn rows_avx2(&self, s: &mut Scratch, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
+        self.rows(s, xs, out, redo)
     }
 
     /// Chunks of rows: their combinations of cells, grouped, each group through its plan.
     #[inline(always)]
-    fn rows(&self, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
+    fn rows(&self, s: &mut Scratch, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
         let k = self.inputs.len();
+        if s.dirty {
+            // A call that did not finish (it unwound): the counts and cursors, afresh.
+            s.count.fill(0);
+            s.cursor.fill(UNSEEN);
+        }
+        let Scratch {
+            x,
+            combo,
+            cell,
+            count,
+            cursor,
+            order,
+            groups,
+            dirty,
+        } = s;
         for ((xs, out), redo) in xs
             .chunks(CHUNK * k)
             .zip(out.chunks_mut(CHUNK))
             .zip(redo.chunks_mut(CHUNK))
         {
+            *dirty = true;
             let m = out.len();
-            // The rows the loops below run over: whole vectors (the rows past `m` are 0).
+            // The rows the loops below run over: whole vectors (past `m`, what an earlier
+            // chunk left, never read).
             let mv = m.next_multiple_of(W).min(CHUNK);
             // Per input: the clamped values and the cells (`SparseInput::cell`).
-            let mut x = [[0.0f64; CHUNK]; DIRECT_INPUTS];
-            let mut combo = [0u16; CHUNK];
+            combo[..mv].fill(0);
             for (i, (lo, hi, ends, stride)) in self.inputs.iter().enumerate() {
                 let xi = &mut x[i];
                 for (r, v) in xi.iter_mut().enumerate().take(m) {
                     *v = xs[r * k + i].clamp(*lo, *hi);
                 }
-                let mut cell = [0u16; CHUNK];
+                cell[..mv].fill(0);
                 if ends.len() <= 16 {
                     for &e in ends {
                         for r in 0..mv {
@@ -212,7 +263,7 @@ impl Block {
                 // `stride` times a cell is below `HIST` (checked when built).
                 let stride = *stride as u16;
                 for r in 0..mv {
-                    combo[r] += cell[r] * stride;
+                    combo[r] = combo[r].wrapping_add(cell[r].wrapping_mul(stride));
                 }
             }
             // The rows grouped by combination without a branch on the data (the inputs of a
@@ -220,16 +271,10 @@ impl Block {
             // count per combination, then each row's place in `order`, the groups of at
             // least `MIN_GROUP` rows one after the other in the order of their first rows,
             // each group's rows ascending. The rows of smaller groups take the row path.
-            let mut count = [0u16; HIST];
+            // `count` is all 0 and `cursor` all `UNSEEN` here, as each chunk leaves them.
             for &c in &combo[..m] {
                 count[c as usize % HIST] += 1;
             }
-            // `cursor[c]`: the next place of combination c's rows (`UNSEEN` before its first).
-            const UNSEEN: u16 = u16::MAX;
-            let mut cursor = [UNSEEN; HIST];
-            // One more place, where the rows of small groups are put.
-            let mut order = [0u16; CHUNK + 1];
-            let mut groups = [(0u16, 0u16, 0u16); HIST];
             let (mut n_groups, mut next) = (0usize, 0u16);
             for (r, &c) in combo[..m].iter().enumerate() {
                 let c = c as usize % HIST;
@@ -241,9 +286,14 @@ impl Block {
                 n_groups += opens as usize;
                 let at = if first { next } else { cursor[c] };
                 next += if opens { n } else { 0 };
+                // One place past the rows, where the rows of small groups are put.
                 order[if big { at as usize } else { CHUNK }] = r as u16;
                 cursor[c] = if big { at + 1 } else { cursor[c] };
                 redo[r] = !big;
+            }
+            for &c in &combo[..m] {
+                count[c as usize % HIST] = 0;
+                cursor[c as usize % HIST] = UNSEEN;
             }
             for &(c, start, n) in &groups[..n_groups] {
                 let group = &order[start as usize..start as usize + n as usize];
@@ -264,6 +314,7 @@ impl Block {
                     }
                 }
             }
+            *dirty = false;
         }
     }
 
