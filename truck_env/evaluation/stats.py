@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from itertools import chain
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -31,6 +33,7 @@ from truck_env.config import OUTCOMES as _CODES
 
 #: The outcomes an episode can end with (every core outcome but "running").
 OUTCOMES = _CODES[1:]
+_CODE = {o: i for i, o in enumerate(OUTCOMES)}
 
 
 Z95 = 1.959963984540054
@@ -82,19 +85,28 @@ def _std(v: np.ndarray) -> float | None:
 
 
 def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """The metrics of a list of episode records (see the module docstring)."""
+    """The metrics of a list of episode records (see the module docstring). Each field is
+    read once, in C (``map`` and ``itemgetter``), and the means are numpy's over the same
+    values in the same order as a loop over the records would give."""
     n = len(episodes)
-    outcomes = [e["outcome"] for e in episodes]
+    outcomes = list(map(itemgetter("outcome"), episodes))
     unknown = set(outcomes) - set(OUTCOMES)
     if unknown:
         raise ValueError(f"unknown outcomes {sorted(unknown)}: allowed {', '.join(OUTCOMES)}")
     counts = {o: outcomes.count(o) for o in OUTCOMES}
     k = counts["docked"]
     lo, hi = wilson_interval(k, n)
-    line = [e for e in episodes if e["outcome"] in ("docked", "missed")]
-    docked = [e for e in episodes if e["outcome"] == "docked"]
-    fx = np.array([abs(e["final"][0]) for e in line], dtype=np.float64)
-    fa = np.array([abs(e["final"][2]) for e in line], dtype=np.float64)
+    code = np.fromiter(map(_CODE.__getitem__, outcomes), np.uint8, n)
+    docked = code == _CODE["docked"]
+    line = docked | (code == _CODE["missed"])
+    finals = chain.from_iterable(map(itemgetter("final"), episodes))
+    final = np.fromiter(finals, np.float64, 4 * n).reshape(n, 4)
+    fx = np.abs(final[line, 0])
+    fa = np.abs(final[line, 2])
+    steps = np.fromiter(map(itemgetter("steps"), episodes), np.float64, n)
+    # A ratio of None (no straight distance) is NaN here, and left out with it.
+    ratio = _floats(episodes, "path_ratio")
+    ratio = ratio[docked & ~np.isnan(ratio)]
     return {
         "n": n,
         "successes": k,
@@ -102,21 +114,23 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "success_ci95": [lo, hi],
         "outcome_counts": counts,
         "outcome_rates": {o: (c / n if n else None) for o, c in counts.items()},
-        "n_dock_line": len(line),
+        "n_dock_line": int(np.count_nonzero(line)),
         "final_abs_x_mean": _mean(fx),
         "final_abs_x_std": _std(fx),
         "final_abs_alpha_mean": _mean(fa),
         "final_abs_alpha_std": _std(fa),
-        "steps_to_dock_mean": _mean(np.array([e["steps"] for e in docked], dtype=np.float64)),
-        "path_ratio_mean": _mean(
-            np.array(
-                [e["path_ratio"] for e in docked if e["path_ratio"] is not None], dtype=np.float64
-            )
-        ),
-        "docking_error_mean": _mean(
-            np.array([e["docking_error"] for e in episodes], dtype=np.float64)
-        ),
+        "steps_to_dock_mean": _mean(steps[docked]),
+        "path_ratio_mean": _mean(ratio),
+        "docking_error_mean": _mean(_floats(episodes, "docking_error")),
     }
+
+
+def _floats(episodes: Sequence[dict[str, Any]], key: str) -> np.ndarray:
+    """Field ``key`` of every record as float64, None as NaN."""
+    try:
+        return np.fromiter(map(itemgetter(key), episodes), np.float64, len(episodes))
+    except TypeError:  # a None among them
+        return np.array(list(map(itemgetter(key), episodes)), dtype=np.float64)
 
 
 def compare(base: dict[str, Any], other: dict[str, Any]) -> dict[str, Any]:
