@@ -409,6 +409,8 @@ def report(r: dict[str, Any]) -> str:
             f"  per step (vector)      {_fmt(e['vector episodes/s']):>9}",
             f"  fused/per-step {_ratio(e['fused episodes/s'], e['vector episodes/s']):.1f}x; "
             f"same records: {'yes' if e['same records'] else 'NO'}",
+            "  (the per-step runner shares the fused one's Rust FLC calls; issue 16's 10x is"
+            " against the evaluation before its work: ./scripts/bench-against)",
         ]
     big = r.get("eval 100k")
     if big:
