@@ -3,6 +3,9 @@ what the README quotes. No speed is asserted here (speed is read from the bench'
 
 import json
 import math
+import os
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,3 +109,29 @@ def test_eval_100k_times_the_cli_evaluation():
     assert r["episodes"] == 300 and r["seconds"] > 0 and r["success_rate"] == 1.0
     t = {x["target"]: x for x in bench.targets({"vector": {}, "single": {}, "eval 100k": r})}
     assert t["100k-episode fuzzy eval vs 5 s"]["ratio"] == pytest.approx(5.0 / r["seconds"])
+
+
+_BENCH_AGAINST = Path(__file__).resolve().parents[1] / "scripts" / "bench-against"
+
+
+@pytest.mark.parametrize(
+    ("env", "args", "message"),
+    [
+        ({}, ["no-such-commit-0"], "unknown commit 'no-such-commit-0'"),
+        ({"ROUNDS": "0"}, [], "ROUNDS must be a positive integer, got '0'"),
+        ({"EPISODES": "1e5"}, [], "EPISODES must be a positive integer, got '1e5'"),
+    ],
+)
+def test_bench_against_refuses_bad_input_in_one_line(env, args, message):
+    """scripts/bench-against checks its arguments before it builds or runs anything: exit 2
+    and one line naming what is wrong."""
+    r = subprocess.run(
+        ["bash", str(_BENCH_AGAINST), *args],
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.splitlines() == [f"bench-against: error: {message}"]
+    assert r.stdout == ""
