@@ -6,7 +6,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use rand_core::SeedableRng;
-use truck_core::batch::{run_episodes, Autoreset, Batch, Outputs};
+use truck_core::batch::{run_episodes, run_episodes_blocks, Autoreset, Batch, Outputs};
 use truck_core::control::{tracker_for, ActionMode, FlcC, FlcT, FuzzyObsPolicy, PolicyOutput};
 use truck_core::task::{sample_state, Episode, TaskConfig};
 
@@ -113,8 +113,10 @@ fn batch_benches(c: &mut Criterion) {
     );
 }
 
-/// Whole episodes of the fuzzy cascade in Rust (`batch::run_episodes`), 1024 cases from the
-/// standard reset box, one thread: episodes per second.
+/// Whole episodes of the fuzzy cascade in Rust, 1024 cases from the standard reset box, one
+/// thread, episodes per second: FLC_T as the setpoint policy slot by slot
+/// (`batch::run_episodes`, FLC_C in the batch step), and the cascade's `act_block` in steer
+/// mode, as the fused evaluation runs it.
 fn fused_episodes(c: &mut Criterion) {
     let cfg = TaskConfig::default();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
@@ -138,6 +140,24 @@ fn fused_episodes(c: &mut Criterion) {
                 tracker_for(ActionMode::Setpoint, None).unwrap(),
                 |o: &[f32; 4]| p.act(o, PolicyOutput::Beta) as f64,
                 &cases,
+                false,
+                usize::MAX,
+            )
+            .unwrap();
+            black_box(r.len())
+        })
+    });
+    // What `truck-env eval --policy fuzzy` runs: the cascade as a steering policy, a block of
+    // slots at a time (`act_block`: FLC_T, then FLC_C, both through the lanes).
+    g.bench_function("1024 steer act_block", |b| {
+        b.iter(|| {
+            let r = run_episodes_blocks(
+                cfg,
+                ActionMode::Steer,
+                None,
+                |o: &[f32], l: &[bool], a: &mut [f64]| p.act_block(o, l, a, PolicyOutput::Theta),
+                &cases,
+                None,
                 false,
                 usize::MAX,
             )
