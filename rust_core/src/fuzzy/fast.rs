@@ -1009,4 +1009,94 @@ mod tests {
             }
         }
     }
+
+    /// Every SIMD build of the lanes this CPU has (`baseline`, `avx2`, `avx512`) gives the
+    /// row path's bits, so the fused and batch runs are the same on every x86-64 CPU: on
+    /// dense grids of the shipped FLC_C and FLC_T (past the ranges, NaN and the infinities
+    /// included) in blocks that cross the 1024 rows grouped at a time, and on random chain
+    /// engines with each row repeated so the lanes run.
+    #[test]
+    fn every_simd_build_of_the_lanes_gives_the_row_paths_bits() {
+        use crate::isa::KernelIsa;
+        let builds: Vec<KernelIsa> = KernelIsa::ALL
+            .into_iter()
+            .filter(|k| k.supported())
+            .collect();
+        assert!(builds.contains(&KernelIsa::Baseline));
+        // The rows each build put in lanes, all of them checked against `infer_unchecked`.
+        let check = |e: &Engine, rows: &[f64]| -> usize {
+            let b = e.compiled.block.as_ref().expect("an engine with lanes");
+            let k = e.inputs().len();
+            let mut in_lanes = 0;
+            for &isa in &builds {
+                for xs in rows.chunks(k * 1500) {
+                    let m = xs.len() / k;
+                    let (mut out, mut redo) = (vec![f64::NAN; m], vec![false; m]);
+                    b.infer_rows_on(isa, xs, &mut out, &mut redo);
+                    for (r, x) in xs.chunks_exact(k).enumerate() {
+                        if !redo[r] {
+                            let want = e.infer_unchecked(x).value;
+                            assert_eq!(out[r].to_bits(), want.to_bits(), "{isa:?}: {x:?}");
+                            in_lanes += 1;
+                        }
+                    }
+                }
+            }
+            in_lanes
+        };
+        let axis = |v: &InputVariable, span: f64, n: usize| {
+            let (lo, hi) = v.range();
+            let mut xs: Vec<f64> = (0..=n)
+                .map(|i| lo - span + (hi - lo + 2.0 * span) * i as f64 / n as f64)
+                .collect();
+            for t in v.terms() {
+                for p in t.shape().points() {
+                    xs.extend([p, p.next_up(), p.next_down()]);
+                }
+            }
+            xs.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+            xs
+        };
+        let flc_c = crate::control::default_flc_c();
+        let gammas = axis(&flc_c.inputs()[0], 10.0, 20_000);
+        assert!(check(&flc_c, &gammas) > builds.len() * 19_000);
+        let flc_t = crate::control::default_flc_t();
+        let (a, b) = (
+            axis(&flc_t.inputs()[0], 20.0, 150),
+            axis(&flc_t.inputs()[1], 30.0, 150),
+        );
+        let grid: Vec<f64> = a
+            .iter()
+            .flat_map(|&x| b.iter().flat_map(move |&y| [x, y]))
+            .collect();
+        assert!(check(&flc_t, &grid) > builds.len() * grid.len() / 8);
+        // Random chain engines with lanes, each row six times over.
+        let uniforms = proptest::collection::vec(0.0f64..1.0, 400);
+        let xs = proptest::collection::vec(-12.0f64..12.0, 60);
+        let with_lanes = std::cell::Cell::new(0);
+        runner(120)
+            .run(&(uniforms, xs), |(u, xs)| {
+                let Some(e) = chain_engine(&u) else {
+                    return Ok(());
+                };
+                if e.compiled.block.is_none() {
+                    return Ok(());
+                }
+                let k = e.inputs().len();
+                let rep: Vec<f64> = rows(&probe_points(&e, &xs), k)
+                    .chunks_exact(k)
+                    .flat_map(|x| std::iter::repeat_n(x, 6).flatten().copied())
+                    .collect();
+                if check(&e, &rep) > 0 {
+                    with_lanes.set(with_lanes.get() + 1);
+                }
+                Ok(())
+            })
+            .unwrap();
+        assert!(
+            with_lanes.get() > 10,
+            "{} engines ran lanes",
+            with_lanes.get()
+        );
+    }
 }

@@ -185,12 +185,28 @@ impl Block {
     /// # Panics
     /// If the lengths do not match.
     pub(in crate::fuzzy) fn infer_rows(&self, xs: &[f64], out: &mut [f64], redo: &mut [bool]) {
+        self.infer_rows_on(KernelIsa::detect(), xs, out, redo);
+    }
+
+    /// [`Block::infer_rows`] in the SIMD build `isa` (the tests run every build the CPU has;
+    /// all give the same bits).
+    ///
+    /// # Panics
+    /// If the lengths do not match, or the CPU lacks `isa`.
+    pub(in crate::fuzzy) fn infer_rows_on(
+        &self,
+        isa: KernelIsa,
+        xs: &[f64],
+        out: &mut [f64],
+        redo: &mut [bool],
+    ) {
         assert!(xs.len() == out.len() * self.inputs.len() && out.len() == redo.len());
+        assert!(isa.supported(), "this CPU has no {} build", isa.name());
         SCRATCH.with_borrow_mut(|s| {
             #[cfg(target_arch = "x86_64")]
             {
-                match KernelIsa::detect() {
-                    // SAFETY: `detect` returns only a build the CPU supports.
+                match isa {
+                    // SAFETY: checked above that the CPU supports `isa`.
                     KernelIsa::Avx512 => return unsafe { self.rows_avx512(s, xs, out, redo) },
                     KernelIsa::Avx2 => return unsafe { self.rows_avx2(s, xs, out, redo) },
                     KernelIsa::Baseline => {}
