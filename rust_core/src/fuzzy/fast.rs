@@ -829,6 +829,22 @@ mod tests {
         }
     }
 
+    /// `n + 1` points evenly over `v`'s range widened by `span` each side, then every term
+    /// point with its neighbours either side, NaN and the infinities.
+    fn grid_axis(v: &InputVariable, span: f64, n: usize) -> Vec<f64> {
+        let (lo, hi) = v.range();
+        let mut xs: Vec<f64> = (0..=n)
+            .map(|i| lo - span + (hi - lo + 2.0 * span) * i as f64 / n as f64)
+            .collect();
+        for t in v.terms() {
+            for p in t.shape().points() {
+                xs.extend([p, p.next_up(), p.next_down()]);
+            }
+        }
+        xs.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+        xs
+    }
+
     /// Rows of `k` inputs from `pts`: row r takes `pts[(r + 7 i) % len]` for input i.
     pub(crate) fn rows(pts: &[f64], k: usize) -> Vec<f64> {
         (0..pts.len())
@@ -979,20 +995,10 @@ mod tests {
     fn lane_path_is_infer_unchecked_on_flc_t() {
         let e = crate::control::default_flc_t();
         assert!(e.compiled.block.is_some());
-        let axis = |v: &InputVariable, span: f64| {
-            let (lo, hi) = v.range();
-            let mut xs: Vec<f64> = (0..=150)
-                .map(|i| lo - span + (hi - lo + 2.0 * span) * i as f64 / 150.0)
-                .collect();
-            for t in v.terms() {
-                for p in t.shape().points() {
-                    xs.extend([p, p.next_up(), p.next_down()]);
-                }
-            }
-            xs.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
-            xs
-        };
-        let (a, b) = (axis(&e.inputs()[0], 20.0), axis(&e.inputs()[1], 30.0));
+        let (a, b) = (
+            grid_axis(&e.inputs()[0], 20.0, 150),
+            grid_axis(&e.inputs()[1], 30.0, 150),
+        );
         let rows: Vec<f64> = a
             .iter()
             .flat_map(|&x| b.iter().flat_map(move |&y| [x, y]))
@@ -1044,26 +1050,13 @@ mod tests {
             }
             in_lanes
         };
-        let axis = |v: &InputVariable, span: f64, n: usize| {
-            let (lo, hi) = v.range();
-            let mut xs: Vec<f64> = (0..=n)
-                .map(|i| lo - span + (hi - lo + 2.0 * span) * i as f64 / n as f64)
-                .collect();
-            for t in v.terms() {
-                for p in t.shape().points() {
-                    xs.extend([p, p.next_up(), p.next_down()]);
-                }
-            }
-            xs.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
-            xs
-        };
         let flc_c = crate::control::default_flc_c();
-        let gammas = axis(&flc_c.inputs()[0], 10.0, 20_000);
+        let gammas = grid_axis(&flc_c.inputs()[0], 10.0, 20_000);
         assert!(check(&flc_c, &gammas) > builds.len() * 19_000);
         let flc_t = crate::control::default_flc_t();
         let (a, b) = (
-            axis(&flc_t.inputs()[0], 20.0, 150),
-            axis(&flc_t.inputs()[1], 30.0, 150),
+            grid_axis(&flc_t.inputs()[0], 20.0, 150),
+            grid_axis(&flc_t.inputs()[1], 30.0, 150),
         );
         let grid: Vec<f64> = a
             .iter()
