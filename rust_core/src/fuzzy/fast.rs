@@ -943,28 +943,28 @@ mod tests {
             direct.get(),
             built.get()
         );
-        // Engines with the direct path and no output term past the range take the lane path
-        // of `infer_block` (`block::Block`).
+        // Engines with the direct path take the lane path of `infer_block` (`block::Block`),
+        // output terms past the range included.
         assert!(
-            blocked.get() > 30,
+            blocked.get() > direct.get() * 9 / 10,
             "{} of {} with lanes",
             blocked.get(),
             built.get()
         );
     }
 
-    /// The shipped FLC_C takes the lane path (the tuned one, with an output term past the
-    /// range, does not), and on a dense grid through every kink, past the range, at the
-    /// corners, NaN and the infinities, `infer_block` gives `infer_unchecked`'s bits row by
-    /// row, for every block length and offset.
+    /// The shipped FLC_C and the tuned one (with an output term past the range) take the lane
+    /// path, and on a dense grid through every kink, past the range, at the corners, NaN and
+    /// the infinities, `infer_block` gives `infer_unchecked`'s bits row by row, for every
+    /// block length and offset.
     #[test]
     fn lane_path_is_infer_unchecked_on_flc_c() {
         let engines: Vec<Engine> = shipped()
             .into_iter()
             .filter(|e| e.inputs().len() == 1)
             .collect();
-        assert!(engines[0].compiled.block.is_some());
         for e in engines {
+            assert!(e.compiled.block.is_some(), "{}: no lanes", e.name());
             let mut xs: Vec<f64> = (0..=24_000)
                 .map(|i| -70.0 + i as f64 * (140.0 / 24_000.0))
                 .collect();

@@ -14,7 +14,8 @@
 use crate::isa::KernelIsa;
 
 use super::{
-    piece, Direct, FastOutput, Pair, SparseInput, CANDS, DIRECT_INPUTS, NONE, SIXTH, TINY_AREA,
+    piece, Direct, FastOutput, OutTerm, Pair, SparseInput, CANDS, DIRECT_INPUTS, NONE, SIXTH,
+    TINY_AREA,
 };
 
 /// Rows evaluated side by side.
@@ -84,21 +85,21 @@ pub(in crate::fuzzy) struct Block {
 
 /// What can fire in one combination of input cells: the candidates' points by slot
 /// (`CANDS i + s` for input `i`; `None`: an empty slot, membership 0), the rules (antecedent
-/// slots, consequent slot), the consequents' clipped trapezoids (`a`, `b - a`, `d`, `d - c`)
-/// and the overlapping pairs (slot, slot, polyline), all in the row path's order.
+/// slots, consequent slot), the consequents' terms (`OutTerm`: the clipped trapezoid, and
+/// for a term past the output range its clamp) and the overlapping pairs (slot, slot,
+/// polyline), all in the row path's order.
 #[derive(Clone, Debug, PartialEq)]
 struct Plan {
     cands: Vec<Option<[f64; 4]>>,
     rules: Vec<(Vec<usize>, usize)>,
-    outs: Vec<[f64; 4]>,
+    outs: Vec<OutTerm>,
     /// (slot, slot, index in `Block::pairs`)
     pairs: Vec<(usize, usize, usize)>,
 }
 
 impl Block {
-    /// The plans of a direct path, if its output has no term past the range (those take
-    /// `clipped_cut`), it has at most `HIST` combinations and none has more than `MAX_OUTS`
-    /// consequents.
+    /// The plans of a direct path, if it has at most `HIST` combinations and none has more
+    /// than `MAX_OUTS` consequents.
     pub(in crate::fuzzy) fn new(
         sparse: &[&SparseInput],
         ranges: &[(f64, f64, usize, usize)],
@@ -110,7 +111,7 @@ impl Block {
         if k == 0 || k > DIRECT_INPUTS || d.stride.len() != k || ranges.len() != k {
             return None;
         }
-        if out.terms.iter().any(|t| t.cut) || d.combos.len() > HIST {
+        if d.combos.len() > HIST {
             return None;
         }
         let inputs = (0..k)
@@ -148,14 +149,7 @@ impl Block {
                 }
                 rules.push((ante, r.out as usize));
             }
-            let outs = c
-                .outs
-                .iter()
-                .map(|&t| {
-                    let t = &out.terms[t as usize];
-                    [t.a, t.ba, t.d, t.dc]
-                })
-                .collect();
+            let outs = c.outs.iter().map(|&t| out.terms[t as usize]).collect();
             let pairs = c
                 .pairs
                 .iter()
@@ -384,7 +378,27 @@ impl Block {
         // The clipped consequents (`OutTerm::clipped`), in slot order.
         let mut area = [0.0f64; W];
         let mut moment = [0.0f64; W];
-        for (&[a, ba, d, dc], hs) in p.outs.iter().zip(&h) {
+        for (t, hs) in p.outs.iter().zip(&h) {
+            let (a, ba, d, dc) = (t.a, t.ba, t.d, t.dc);
+            if t.cut {
+                // `OutTerm::clipped_cut`: every corner clamped to the range, each edge
+                // integrated between its clamped ends.
+                for l in 0..W {
+                    let hh = hs[l].min(1.0);
+                    let yl = a + hh * ba;
+                    let yr = d - hh * dc;
+                    let c = |v: f64| v.clamp(t.lo, t.hi);
+                    let (pa, pl, pr, pd) = (c(a), c(yl), c(yr), c(d));
+                    let gl = |y: f64| ((y - a) * t.sl).min(hh);
+                    let gr = |y: f64| ((d - y) * t.sr).min(hh);
+                    let (a1, m1) = piece(pa, pl, gl(pa), gl(pl));
+                    let (a3, m3) = piece(pr, pd, gr(pr), gr(pd));
+                    let w = pr - pl;
+                    area[l] += a1 + a3 + hh * w;
+                    moment[l] += m1 + m3 + hh * w * (0.5 * (pl + pr));
+                }
+                continue;
+            }
             for l in 0..W {
                 let hh = hs[l].min(1.0);
                 let yl = a + hh * ba;
