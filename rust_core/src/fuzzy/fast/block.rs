@@ -41,9 +41,10 @@ const SLOTS: usize = CANDS * DIRECT_INPUTS;
 const UNSEEN: u16 = u16::MAX;
 
 /// What `Block::rows` works in, one per thread (`SCRATCH`): 40 KB that a call would
-/// otherwise zero on its stack every time (a tenth of the fused cascade's time, most of it
-/// for blocks far shorter than `CHUNK`). Between calls, `count` is all 0 and `cursor` all
-/// `UNSEEN` (each chunk resets the entries it used); `dirty` says a call unwound first.
+/// otherwise zero on its stack every time, whatever its length (`memset` was a tenth of the
+/// fused cascade's profile, and the setpoint step calls it per 64 envs). Between calls,
+/// `count` is all 0 and `cursor` all `UNSEEN` (each chunk resets the entries it used);
+/// `dirty` says a call unwound first.
 struct Scratch {
     x: [[f64; CHUNK]; DIRECT_INPUTS],
     combo: [u16; CHUNK],
