@@ -379,33 +379,48 @@ impl FuzzyObsPolicy {
         self.action_from(self.beta_ref_of(obs), obs, output)
     }
 
+    /// FLC_T's inputs for an observation: `(x, alpha_deg)`, denormalised.
+    #[inline(always)]
+    fn flc_t_inputs(&self, obs: &[f32]) -> (f64, f64) {
+        (obs[0] as f64 * self.x_limit, obs[2] as f64 * 180.0)
+    }
+
+    /// FLC_C's input, the hitch error `beta' - beta` in degrees.
+    #[inline(always)]
+    fn hitch_error(&self, beta_ref: f64, obs: &[f32]) -> f64 {
+        beta_ref - obs[3] as f64 * self.jackknife
+    }
+
+    /// An angle in degrees as the normalised action.
+    #[inline(always)]
+    fn normalised(deg: f64) -> f32 {
+        (deg / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32
+    }
+
     /// FLC_T's beta' (degrees) for an observation: the first half of [`FuzzyObsPolicy::act`].
     #[inline(always)]
     fn beta_ref_of(&self, obs: &[f32]) -> f64 {
-        self.flc_t
-            .beta_ref_deg(obs[0] as f64 * self.x_limit, obs[2] as f64 * 180.0)
+        let (x, alpha_deg) = self.flc_t_inputs(obs);
+        self.flc_t.beta_ref_deg(x, alpha_deg)
     }
 
     /// The normalised action from beta' (and, for theta, FLC_C of the hitch error): the
     /// second half of [`FuzzyObsPolicy::act`].
     #[inline(always)]
     fn action_from(&self, beta_ref: f64, obs: &[f32], output: PolicyOutput) -> f32 {
-        let deg = match output {
-            PolicyOutput::Theta => self
-                .flc_c
-                .theta_deg(beta_ref - obs[3] as f64 * self.jackknife),
+        Self::normalised(match output {
+            PolicyOutput::Theta => self.flc_c.theta_deg(self.hitch_error(beta_ref, obs)),
             PolicyOutput::Beta => beta_ref,
-        };
-        (deg / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32
+        })
     }
 
     /// [`FuzzyObsPolicy::act`] for a block: `obs` holds one observation per slot (4 values
     /// each), `live` which slots to act on; `out[i]` gets slot `i`'s action (as `f64`, the
-    /// `f32` value `act` gives), 0 for a slot that is not live. Per `BLOCK_ROWS` slots, FLC_T runs over
-    /// them first (`FlcT::beta_ref_deg_block`) and FLC_C after it (`FlcC::theta_deg_block`),
-    /// both through `Engine::infer_block` (rows of one input cell combination side by side),
-    /// so no slot's FLC_C waits on its own FLC_T; the arithmetic per slot is `act`'s, so are
-    /// the bits.
+    /// `f32` value `act` gives), 0 for a slot that is not live. Per `BLOCK_ROWS` slots,
+    /// FLC_T runs over them first (`FlcT::beta_ref_deg_block`) and FLC_C after it
+    /// (`FlcC::theta_deg_block`), both through `Engine::infer_block` (rows of one input cell
+    /// combination side by side), so no slot's FLC_C waits on its own FLC_T; the arithmetic
+    /// per slot is `act`'s (the same helpers), so are the bits.
     ///
     /// # Panics
     /// If `obs.len() != 4 * out.len()` or `live.len() != out.len()`.
@@ -423,8 +438,7 @@ impl FuzzyObsPolicy {
             let m = out.len();
             // beta' in degrees (`beta_ref_of`'s bits).
             for (k, r) in obs.chunks_exact(4).enumerate() {
-                xs[k] = r[0] as f64 * self.x_limit;
-                alphas[k] = r[2] as f64 * 180.0;
+                (xs[k], alphas[k]) = self.flc_t_inputs(r);
             }
             self.flc_t
                 .beta_ref_deg_block(&xs[..m], &alphas[..m], &mut beta[..m]);
@@ -432,7 +446,7 @@ impl FuzzyObsPolicy {
             let deg: &[f64] = match output {
                 PolicyOutput::Theta => {
                     for (k, r) in obs.chunks_exact(4).enumerate() {
-                        gamma[k] = beta[k] - r[3] as f64 * self.jackknife;
+                        gamma[k] = self.hitch_error(beta[k], r);
                     }
                     let (g, t) = (&gamma[..m], &mut xs[..m]);
                     self.flc_c.theta_deg_block(g, t);
@@ -441,11 +455,7 @@ impl FuzzyObsPolicy {
                 PolicyOutput::Beta => &beta[..m],
             };
             for ((o, &d), &l) in out.iter_mut().zip(deg).zip(live) {
-                *o = if l {
-                    (d / MAX_ANGLE_DEG).clamp(-1.0, 1.0) as f32 as f64
-                } else {
-                    0.0
-                };
+                *o = if l { Self::normalised(d) as f64 } else { 0.0 };
             }
         }
     }
