@@ -479,15 +479,15 @@ impl Shared<'_> {
     /// object) and what the vectorised pass overwrites.
     #[inline(always)]
     fn prepare(&self, l: &Lanes<'_>, start: usize, m: usize, sc: &mut Scratch) {
-        let next_step = self.autoreset == Autoreset::NextStep;
         if self.mode == ActionMode::Steer {
-            self.prepare_steer(l, start, m, sc, next_step);
+            self.prepare_steer(l, start, m, sc);
             return;
         }
         if let (ActionMode::Setpoint, Some(tracker)) = (self.mode, self.tracker) {
-            self.prepare_setpoint(l, start, m, sc, next_step, tracker);
+            self.prepare_setpoint(l, start, m, sc, tracker);
             return;
         }
+        let next_step = self.autoreset == Autoreset::NextStep;
         for k in 0..m {
             let j = start + k;
             let before = State {
@@ -520,14 +520,8 @@ impl Shared<'_> {
     /// What both fast forms of `prepare` copy: where each env's step starts (no hitch), its
     /// potential and step count, and whether NextStep resets it.
     #[inline(always)]
-    fn copy_starts(
-        &self,
-        l: &Lanes<'_>,
-        start: usize,
-        m: usize,
-        sc: &mut Scratch,
-        next_step: bool,
-    ) {
+    fn copy_starts(&self, l: &Lanes<'_>, start: usize, m: usize, sc: &mut Scratch) {
+        let next_step = self.autoreset == Autoreset::NextStep;
         let r = start..start + m;
         let (x, y, alpha, beta) = (
             &l.x[r.clone()],
@@ -551,15 +545,8 @@ impl Shared<'_> {
     /// the env is (no tracker, no hitch), so the pass is plain copies and one select, without
     /// `controls`' branches. The same values as the general loop, bit for bit.
     #[inline(always)]
-    fn prepare_steer(
-        &self,
-        l: &Lanes<'_>,
-        start: usize,
-        m: usize,
-        sc: &mut Scratch,
-        next_step: bool,
-    ) {
-        self.copy_starts(l, start, m, sc, next_step);
+    fn prepare_steer(&self, l: &Lanes<'_>, start: usize, m: usize, sc: &mut Scratch) {
+        self.copy_starts(l, start, m, sc);
         for (k, &a) in l.actions[start..start + m].iter().enumerate() {
             // An env that NextStep resets is stepped too (steering 0), and the step thrown
             // away; its action may be anything, and is not used.
@@ -581,10 +568,9 @@ impl Shared<'_> {
         start: usize,
         m: usize,
         sc: &mut Scratch,
-        next_step: bool,
         tracker: &dyn SetpointTracker,
     ) {
-        self.copy_starts(l, start, m, sc, next_step);
+        self.copy_starts(l, start, m, sc);
         let (beta, actions) = (&l.beta[start..start + m], &l.actions[start..start + m]);
         let mut gamma = [0.0f64; BLOCK];
         for ((g, &a), &b) in gamma.iter_mut().zip(actions).zip(beta) {
