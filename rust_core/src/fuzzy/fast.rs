@@ -845,6 +845,18 @@ mod tests {
         xs
     }
 
+    /// Every pair of a two-input engine's `grid_axis` points (151 over each range widened by
+    /// 20 and 30), as rows.
+    fn grid_2d(e: &Engine) -> Vec<f64> {
+        let (a, b) = (
+            grid_axis(&e.inputs()[0], 20.0, 150),
+            grid_axis(&e.inputs()[1], 30.0, 150),
+        );
+        a.iter()
+            .flat_map(|&x| b.iter().flat_map(move |&y| [x, y]))
+            .collect()
+    }
+
     /// Rows of `k` inputs from `pts`: row r takes `pts[(r + 7 i) % len]` for input i.
     pub(crate) fn rows(pts: &[f64], k: usize) -> Vec<f64> {
         (0..pts.len())
@@ -995,14 +1007,7 @@ mod tests {
     fn lane_path_is_infer_unchecked_on_flc_t() {
         let e = crate::control::default_flc_t();
         assert!(e.compiled.block.is_some());
-        let (a, b) = (
-            grid_axis(&e.inputs()[0], 20.0, 150),
-            grid_axis(&e.inputs()[1], 30.0, 150),
-        );
-        let rows: Vec<f64> = a
-            .iter()
-            .flat_map(|&x| b.iter().flat_map(move |&y| [x, y]))
-            .collect();
+        let rows = grid_2d(&e);
         // Up to `BLOCK_ROWS` rows are grouped at a time; the whole grid is many of those.
         for len in [1, 9, 64, 1000, 1024, 1025, rows.len() / 2] {
             for chunk in rows.chunks(2 * len) {
@@ -1054,14 +1059,7 @@ mod tests {
         let gammas = grid_axis(&flc_c.inputs()[0], 10.0, 20_000);
         assert!(check(&flc_c, &gammas) > builds.len() * 19_000);
         let flc_t = crate::control::default_flc_t();
-        let (a, b) = (
-            grid_axis(&flc_t.inputs()[0], 20.0, 150),
-            grid_axis(&flc_t.inputs()[1], 30.0, 150),
-        );
-        let grid: Vec<f64> = a
-            .iter()
-            .flat_map(|&x| b.iter().flat_map(move |&y| [x, y]))
-            .collect();
+        let grid = grid_2d(&flc_t);
         assert!(check(&flc_t, &grid) > builds.len() * grid.len() / 8);
         // Random chain engines with lanes, each row six times over.
         let uniforms = proptest::collection::vec(0.0f64..1.0, 400);
