@@ -464,14 +464,14 @@ def test_cli_bad_input(capsys, tmp_path, monkeypatch):
         assert what in msg and str(path) in msg, msg
         assert not out.exists()
     # Unreadable: root reads any file whatever its mode, so the denial is simulated.
-    real = Path.read_bytes
+    real = os.open
 
-    def deny(self):
-        if self == good:
+    def deny(path, *a, **k):
+        if Path(path) == good:
             raise PermissionError(13, "Permission denied")
-        return real(self)
+        return real(path, *a, **k)
 
-    monkeypatch.setattr(Path, "read_bytes", deny)
+    monkeypatch.setattr(os, "open", deny)
     msg = one_line_error(capsys, "--suite", "paper", "--baseline", str(good))
     assert msg == f"truck-env: error: cannot read baseline {good}: Permission denied"
     monkeypatch.undo()

@@ -33,7 +33,13 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from truck_env.evaluation.files import atomic_write
+from truck_env.evaluation.files import (
+    MAX_DEPTH,
+    check_depth,
+    check_output_path,  # noqa: F401 - re-exported for the CLI
+    read_bounded,
+    write_bytes_atomic,
+)
 from truck_env.evaluation.report import SCHEMA, format_markdown
 from truck_env.evaluation.stats import OUTCOMES, compare
 
@@ -48,29 +54,17 @@ class BaselineMismatch(ValueError):
 
 # --------------------------------------------------------------------------- files
 
+#: A baseline larger than this is refused before it is read (a 2000-case report with four
+#: entries is about 4 MB).
+MAX_BASELINE_BYTES = 256 * 2**20
+
 
 def write_text_atomic(path: str | os.PathLike, text: str, flag: str) -> None:
-    """Writes ``text`` to ``path`` through a temporary file in the same directory and
-    ``os.replace``: readers see the old file or the whole new one, never a part. Errors are
-    a ``ValueError`` naming ``flag`` and the path."""
-    p = Path(path)
-    check_output_path(p, flag)
-    try:
-        with atomic_write(p) as f:
-            f.write(text)
-    except OSError as e:
-        raise ValueError(f"{flag}: cannot write {p}: {e.strerror or e}") from None
-
-
-def check_output_path(path: str | os.PathLike, flag: str) -> None:
-    """Refuses, before any work, an output path whose directory does not exist or that is a
-    directory itself (``ValueError`` naming ``flag``)."""
-    p = Path(path)
-    parent = p.parent
-    if not parent.is_dir():
-        raise ValueError(f"{flag}: directory not found: {parent} (for {p})")
-    if p.is_dir():
-        raise ValueError(f"{flag}: {p} is a directory")
+    """Writes ``text`` to ``path`` whole or not at all (``files.atomic_write``: an unnamed
+    temporary file in the same directory, named only when complete); a target that is not a
+    regular file is refused, never replaced. Errors are a ``ValueError`` naming ``flag`` and
+    the path."""
+    write_bytes_atomic(path, text, flag)
 
 
 def _where(report: Any, key: str, kind: type | tuple, path: str) -> Any:
@@ -126,6 +120,15 @@ def validate_report(report: Any, path: str) -> dict[str, Any]:
                 or not isinstance(e.get("start"), list)
             ):
                 raise bad(f"policies[{i}].episodes[{j}]")
+    seen: set[tuple[str, str]] = set()
+    for i, r in enumerate(policies):
+        key = (r["name"], r["dynamics"])
+        if key in seen:
+            raise BaselineError(
+                f"baseline {path}: policies[{i}]: a second entry for {r['name']} "
+                f"({r['dynamics']}); each (policy, dynamics) must appear once"
+            )
+        seen.add(key)
     return report
 
 
@@ -134,23 +137,27 @@ def load_baseline(path: str | os.PathLike) -> dict[str, Any]:
     unreadable, non-text, truncated or wrong-schema one a ``BaselineError``; each names the
     file in one line."""
     p = Path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"baseline file not found: {p}")
     try:
-        raw = p.read_bytes()
-    except OSError as e:
-        raise BaselineError(f"cannot read baseline {p}: {e.strerror or e}") from None
+        raw = read_bounded(p, "baseline", MAX_BASELINE_BYTES)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"baseline file not found: {p}") from None
+    except ValueError as e:
+        raise BaselineError(str(e)) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise BaselineError(f"baseline {p}: not a JSON report (not UTF-8 text)") from None
     try:
-        report = json.loads(text)
+        report = check_depth(json.loads(text), f"baseline {p}")
+    except RecursionError:
+        raise BaselineError(f"baseline {p}: nested deeper than {MAX_DEPTH} levels") from None
     except json.JSONDecodeError as e:
         raise BaselineError(
             f"baseline {p}: invalid JSON at line {e.lineno} column {e.colno} "
             f"(empty or truncated?): {e.msg}"
         ) from None
+    except ValueError as e:
+        raise BaselineError(str(e)) from None
     return validate_report(report, str(p))
 
 
