@@ -217,6 +217,8 @@ def test_infeasibility_proofs_are_found_rechecked_and_refused_when_wrong(tmp_pat
     data = json.loads(out.read_text())
     c = data["cases"][0]
     c["label"], c["proof"] = "infeasible", "C"
+    data["counts"]["dockable"] -= 1  # counts must agree with the labels
+    data["counts"]["infeasible"] += 1
     out.write_text(json.dumps(data))
     assert cli.main(["certify", "--verify", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()

@@ -12,8 +12,8 @@ from pathlib import Path
 from truck_env.config import ACTION_MODES, make_config
 from truck_env.evaluation import gate as gates
 from truck_env.evaluation import labels as lab
-from truck_env.evaluation.html import check_html_path, write_html
-from truck_env.evaluation.plots import plot_report, record_videos
+from truck_env.evaluation.html import check_html_path, render_html
+from truck_env.evaluation.plots import check_extras, check_output_dir, plot_report, record_videos
 from truck_env.evaluation.policy import SB3_ALGOS, resolve_policies
 from truck_env.evaluation.report import format_markdown, format_table, public_report
 from truck_env.evaluation.robust import NAMES as PERTURBATIONS
@@ -209,6 +209,10 @@ def _check_args(args: argparse.Namespace) -> None:
             gates.check_output_path(path, flag)
     if args.html:
         check_html_path(args.html)
+    for flag, d in (("--plot", args.plot), ("--video", args.video)):
+        if d is not None:
+            check_output_dir(d, flag)
+    check_extras(plot=bool(args.plot), video=bool(args.video))
     summary = os.environ.get("GITHUB_STEP_SUMMARY")
     if summary:
         gates.check_output_path(summary, "GITHUB_STEP_SUMMARY")
@@ -234,6 +238,9 @@ def run(args: argparse.Namespace) -> int:
         suite = load_suite_file(args.suite_file)
     else:
         suite = make_suite(args.suite, episodes=args.episodes, seed=args.seed)
+    if labels is None:
+        # Read and checked whole before any episode runs: a broken file costs nothing.
+        labels = lab.shipped(suite)
     names = list(args.policy)
     if not names and not args.model and not args.compare:
         names = ["fuzzy"]
@@ -263,7 +270,7 @@ def run(args: argparse.Namespace) -> int:
         activation=args.activation,
         task=task,
     )
-    if labels is not None:
+    if args.labels:
         cfg = make_config(
             dynamics=dyn[0],
             tolerance=args.tolerance,
@@ -290,8 +297,6 @@ def run(args: argparse.Namespace) -> int:
         progress=False if args.no_progress else None,
         backend=args.backend,
     )
-    if labels is None:
-        labels = lab.shipped(suite)
     ceiling = lab.report_ceiling(report, suite, labels)
     if ceiling is not None:
         report["ceiling"] = ceiling
@@ -332,27 +337,6 @@ def run(args: argparse.Namespace) -> int:
     if result is not None:
         print()
         print(gates.format_gate(result))
-    if args.json:
-        gates.write_text_atomic(args.json, json.dumps(public, indent=1) + "\n", "--json")
-    if args.markdown:
-        gates.write_text_atomic(args.markdown, format_markdown(report), "--markdown")
-    if args.html:
-        print(f"wrote {write_html(report, args.html, policies)}")
-    if args.plot:
-        for f in plot_report(report, args.plot):
-            print(f"wrote {f}")
-    if args.video:
-        for f in record_videos(
-            policies,
-            suite.cases[: max(0, args.video_episodes)],
-            args.video,
-            dynamics=dyn,
-            tolerance=args.tolerance,
-            tol_x=args.tol_x,
-            tol_alpha=args.tol_alpha,
-            max_steps=args.max_steps,
-        ):
-            print(f"wrote {f}")
     lines = []
     if args.min_success is not None:
         failing = [r for r in report["policies"] if r["metrics"]["success_rate"] < args.min_success]
@@ -363,13 +347,49 @@ def run(args: argparse.Namespace) -> int:
             lines.append(f"success rate below --min-success {args.min_success:g}: {what}")
     if result is not None:
         lines += [f"regression: {r.line()}" for r in result.regressions]
+    # Every output is made in memory first; the files are written only once all of them
+    # exist, so a failure (exit 2 or 3) writes none. A failed gate (exit 1) writes the reports
+    # that show why, but never --write-baseline: a failing run is not stored as a baseline.
+    files: list[tuple[str, str, str]] = []
+    if args.json:
+        files.append((args.json, json.dumps(public, indent=1) + "\n", "--json"))
+    if args.markdown:
+        files.append((args.markdown, format_markdown(report), "--markdown"))
+    if args.html:
+        files.append((args.html, render_html(report, policies), "--html"))
     if args.junit:
         failures = gates.failure_reasons(public, result, args.min_success)
-        gates.write_text_atomic(args.junit, gates.junit_xml(public, failures, result), "--junit")
-    if args.write_baseline:
-        text = json.dumps(public, indent=1) + "\n"
-        gates.write_text_atomic(args.write_baseline, text, "--write-baseline")
-    _append_summary(gates.summary_markdown(report, result, lines))
+        files.append((args.junit, gates.junit_xml(public, failures, result), "--junit"))
+    if args.write_baseline and not lines:
+        files.append((args.write_baseline, json.dumps(public, indent=1) + "\n", "--write-baseline"))
+    summary = gates.summary_markdown(report, result, lines)
+    written = [args.html] if args.html else []
+    if args.plot:
+        written += [str(f) for f in plot_report(report, args.plot)]
+    if args.video:
+        written += [
+            str(f)
+            for f in record_videos(
+                policies,
+                suite.cases[: max(0, args.video_episodes)],
+                args.video,
+                dynamics=dyn,
+                tolerance=args.tolerance,
+                tol_x=args.tol_x,
+                tol_alpha=args.tol_alpha,
+                max_steps=args.max_steps,
+            )
+        ]
+    for path, text, flag in files:
+        gates.write_text_atomic(path, text, flag)
+    for f in written:
+        print(f"wrote {f}")
+    _append_summary(summary)
+    if args.write_baseline and lines:
+        print(
+            f"truck-env: not writing --write-baseline {args.write_baseline}: the gate failed",
+            file=sys.stderr,
+        )
     for line in lines:
         print(f"truck-env: {line}", file=sys.stderr)
     return 1 if lines else 0

@@ -100,11 +100,13 @@ def check_depth(value: Any, where: str, limit: int = MAX_DEPTH) -> Any:
     return value
 
 
-def parse_json(text: str, where: str) -> Any:
+def parse_json(text: str, where: str, *, depth: bool = True) -> Any:
     """``json.loads`` whose failures (syntax, too deep) are one-line ``ValueError``s naming
-    ``where``."""
+    ``where``. ``depth=False`` skips ``check_depth`` (only ``json.loads``'s own recursion limit
+    holds) for a caller that checks the value's whole shape itself."""
     try:
-        return check_depth(json.loads(text), where)
+        value = json.loads(text)
+        return check_depth(value, where) if depth else value
     except RecursionError:
         raise ValueError(f"{where}: nested deeper than {MAX_DEPTH} levels") from None
     except json.JSONDecodeError as e:
@@ -271,4 +273,3 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes | str, flag: str) ->
             f.write(data)
     except OSError as e:
         raise ValueError(f"{flag}: cannot write {p}: {e.strerror or e}") from None
-

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from truck_env.evaluation.files import atomic_write
+from truck_env.evaluation.files import atomic_write, check_output_path
 from truck_env.evaluation.plots import OUTCOME_COLOURS, outcome_map_figure, trajectory_figure
 from truck_env.evaluation.policy import Policy
 from truck_env.evaluation.report import _HEAD, _header, _rows, machine
@@ -48,10 +48,12 @@ def check_html_path(path: str | os.PathLike, flag: str = "--html") -> Path:
     """Refuses, before any episode runs, a path that cannot be written (a missing directory,
     a directory) and a missing Jinja2 or matplotlib, with a one-line ``ValueError``."""
     p = Path(path)
-    if p.is_dir():
+    if p.is_dir() and not p.is_symlink():
         raise ValueError(f"{flag} {path} is a directory, expected a file path")
     if not p.absolute().parent.is_dir():
         raise ValueError(f"{flag} directory does not exist: {p.absolute().parent}")
+    # A target that is not a regular file, or a directory that takes no new file.
+    check_output_path(p, flag)
     try:
         import jinja2  # noqa: F401
         import matplotlib  # noqa: F401
@@ -226,6 +228,9 @@ def write_html(
     directory, then ``os.replace``): a failure leaves no half-written file."""
     out = check_html_path(path)
     text = render_html(report, policies, gallery_cap=gallery_cap)
-    with atomic_write(out) as f:
-        f.write(text)
+    try:
+        with atomic_write(out) as f:
+            f.write(text)
+    except OSError as e:
+        raise ValueError(f"--html: cannot write {out}: {e.strerror or e}") from None
     return out

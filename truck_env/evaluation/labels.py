@@ -61,6 +61,7 @@ import numpy as np
 from truck_env import _core
 from truck_env.config import make_config
 from truck_env.env import TruckTrailerEnv
+from truck_env.evaluation.files import parse_json, read_bounded, read_text_bounded
 from truck_env.evaluation.suites import VERSIONS, Suite, make_suite
 
 SCHEMA = "truck-env/labels/1"
@@ -215,34 +216,141 @@ def dumps(labels: dict[str, Any]) -> str:
     return text + ",\n".join(lines) + "\n ]\n}\n"
 
 
-def load(path: str | Path) -> dict[str, Any]:
-    """A label file, its schema and suite checked (``LabelMismatch`` naming the problem)."""
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"label file not found: {p}")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{p}: not a JSON label file: {e}") from None
+#: A label file larger than this is refused before it is read (a 2000-case file is ~1.3 MB).
+MAX_LABEL_BYTES = 64 * 2**20
+_TASK_KEYS = {"dynamics": str, "mode": str, "tolerance": str, "tol_x": (int, float),
+              "tol_alpha": (int, float), "max_steps": int}  # fmt: skip
+# Checked label files by the sha256 of their bytes: the check is a function of the bytes and
+# of this truck-env's suites alone, so bytes read again in one process are not rechecked.
+_CHECKED: dict[bytes, dict[str, Any]] = {}
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def check(data: Any, where: str) -> dict[str, Any]:
+    """Checks a parsed label file whole; returns it or raises ``LabelMismatch`` (another
+    schema, suite version or cases) or ``ValueError`` naming ``where`` and the first problem:
+    the schema and the suite's identity (name, version, params, n, digest of this
+    truck-env's cases), the task's fields, then every case: an object with an integer id in
+    ``[0, n)`` seen once (all ``n`` ids present), its start equal to the suite's case bit for
+    bit, a label of ``LABELS``; and ``counts`` equal to the labels' tallies."""
     if not isinstance(data, dict) or data.get("schema") != SCHEMA:
         got = data.get("schema") if isinstance(data, dict) else type(data).__name__
-        raise LabelMismatch(f"{p}: schema {got!r}, expected {SCHEMA!r}")
-    try:
-        s = data["suite"]
-        name, version, n, dig = s["name"], s["version"], s["n"], s["digest"]
-        params = s.get("params", {})
-        data["task"]["mode"], data["cases"]  # noqa: B018 - presence checks
-    except (KeyError, TypeError) as e:
-        raise ValueError(f"{p}: malformed label file (missing {e})") from None
+        raise LabelMismatch(f"{where}: schema {got!r}, expected {SCHEMA!r}")
+    s = data.get("suite")
+    if not isinstance(s, dict):
+        raise ValueError(f"{where}: malformed label file: 'suite' is not an object")
+    for k, kind in (("name", str), ("version", str), ("n", int), ("digest", str)):
+        if not isinstance(s.get(k), kind) or isinstance(s.get(k), bool):
+            raise ValueError(
+                f"{where}: malformed label file: suite.{k} missing or not a {kind.__name__}"
+            )
+    name, version, n, dig = s["name"], s["version"], s["n"], s["digest"]
+    params = s.get("params", {})
+    if not isinstance(params, dict) or not all(_is_int(v) for v in params.values()):
+        raise ValueError(f"{where}: malformed label file: suite.params {params!r}")
     if name not in VERSIONS:
-        raise LabelMismatch(f"{p}: labels for suite {name!r}, which truck-env does not have")
+        raise LabelMismatch(f"{where}: labels for suite {name!r}, which truck-env does not have")
     if version != VERSIONS[name]:
         raise LabelMismatch(
-            f"{p}: labels for suite version {version}, this truck-env has {VERSIONS[name]}"
+            f"{where}: labels for suite version {version}, this truck-env has {VERSIONS[name]}"
         )
-    suite = make_suite(name, **params) if params else make_suite(name)
-    if len(suite) != n or digest(suite.cases) != dig or len(data["cases"]) != n:
-        raise LabelMismatch(f"{p}: labels for other cases than suite {version} {params}")
+    try:
+        suite = make_suite(name, **params) if params else make_suite(name)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where}: malformed label file: suite.params {params!r} ({e})") from None
+    if len(suite) != n or digest(suite.cases) != dig:
+        raise LabelMismatch(f"{where}: labels for other cases than suite {version} {params}")
+    task = data.get("task")
+    if not isinstance(task, dict):
+        raise ValueError(f"{where}: malformed label file: 'task' is not an object")
+    if set(task) != set(_TASK_KEYS):
+        raise ValueError(
+            f"{where}: malformed label file: task keys {sorted(task)}, expected "
+            f"{sorted(_TASK_KEYS)}"
+        )
+    for k, kind in _TASK_KEYS.items():
+        v = task.get(k)
+        if not isinstance(v, kind) or isinstance(v, bool):
+            raise ValueError(
+                f"{where}: malformed label file: task.{k} missing or of the wrong type"
+            )
+    if task["mode"] not in ("steer", "setpoint") or task["dynamics"] not in ("paper", "kinematic"):
+        raise ValueError(
+            f"{where}: task mode {task['mode']!r}, dynamics {task['dynamics']!r}: allowed modes "
+            "steer, setpoint and dynamics paper, kinematic"
+        )
+    cases = data.get("cases")
+    if not isinstance(cases, list):
+        raise ValueError(f"{where}: malformed label file: 'cases' is not a list")
+    if len(cases) != n:
+        raise LabelMismatch(f"{where}: {len(cases)} cases, suite {version} {params} has {n}")
+    seen = np.zeros(n, dtype=bool)
+    ids = np.empty(n, dtype=np.int64)
+    starts = []
+    tally = dict.fromkeys(LABELS, 0)
+    number = (float, int)
+    for k, c in enumerate(cases):
+        if not isinstance(c, dict):
+            raise ValueError(f"{where}: cases[{k}] is not an object")
+        i = c.get("case")
+        if not _is_int(i) or not 0 <= i < n:
+            raise ValueError(f"{where}: cases[{k}]: case id {i!r}: allowed an integer in [0, {n})")
+        if seen[i]:
+            raise ValueError(f"{where}: cases[{k}]: case {i} appears twice")
+        seen[i] = True
+        ids[k] = i
+        start = c.get("start")
+        if not (type(start) is list and len(start) == 4 and all(type(v) in number for v in start)):
+            raise ValueError(f"{where}: case {i}: start {start!r} is not 4 numbers")
+        starts.append(start)
+        label = c.get("label")
+        if label not in LABELS:
+            raise ValueError(
+                f"{where}: case {i}: unknown label {label!r}: allowed {', '.join(LABELS)}"
+            )
+        tally[label] += 1
+    # Bit for bit: the float64 patterns, so -0.0 is not 0.0.
+    got = np.array(starts, dtype="<f8").view("<u8")
+    want = np.ascontiguousarray(suite.cases, dtype="<f8").view("<u8")[ids]
+    bad = np.flatnonzero((got != want).any(axis=1))
+    if bad.size:
+        i = int(ids[bad[0]])
+        raise ValueError(
+            f"{where}: case {i}: start {starts[bad[0]]!r} is not the suite's case {i} "
+            f"{[float(v) for v in suite.cases[i]]}"
+        )
+    counts = data.get("counts")
+    if counts != tally:
+        raise ValueError(f"{where}: counts {counts!r} differ from the cases' labels {tally}")
+    return data
+
+
+def load(path: str | Path) -> dict[str, Any]:
+    """A label file, read bounded (a regular file of at most ``MAX_LABEL_BYTES``) and checked
+    whole (``check``). The same bytes read again in one process are not checked again (the
+    check depends on nothing else); the dict returned is then shared: do not change it."""
+    p = Path(path)
+    try:
+        raw = read_bounded(p, "label file", MAX_LABEL_BYTES)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"label file not found: {p}") from None
+    key = hashlib.sha256(raw).digest()
+    if key in _CHECKED:
+        return _CHECKED[key]
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{p}: not a JSON label file: not UTF-8 text ({e.reason})") from None
+    try:
+        # ``check`` reads every part it keeps, so no depth walk over the whole file.
+        data = parse_json(text, str(p), depth=False)
+    except ValueError as e:
+        raise ValueError(f"{p}: not a JSON label file: {str(e).removeprefix(f'{p}: ')}") from None
+    check(data, str(p))
+    _CHECKED[key] = data
     return data
 
 
@@ -341,23 +449,27 @@ def _head(text: str) -> dict[str, Any]:
 
 
 def shipped(suite: Suite) -> list[tuple[Path, dict[str, Any]]]:
-    """The shipped label files (path, data) for this suite's version and cases."""
+    """The shipped label files (path, data) for this suite's version and cases, each checked
+    whole (``load``); a shipped file that cannot be read or fails the check is refused
+    (``ValueError`` naming it), not skipped."""
     if not SHIPPED.is_dir():
         return []
     dig, out = digest(suite.cases), []
     for p in sorted(SHIPPED.glob("*.json")):
         try:
-            text = p.read_text(encoding="utf-8")
-            head = _head(text)
-        except (OSError, json.JSONDecodeError):
+            head = _head(read_text_bounded(p, "label file", MAX_LABEL_BYTES))
+        except (json.JSONDecodeError, RecursionError):
+            head = None
+        if not isinstance(head, dict) or not isinstance(head.get("suite"), dict):
+            load(p)  # the whole file's first problem, named
             continue
-        s = head.get("suite", {}) if isinstance(head, dict) else {}
+        s = head["suite"]
         if (
             head.get("schema") == SCHEMA
             and s.get("version") == suite.version
             and s.get("digest") == dig
         ):
-            out.append((p, json.loads(text)))
+            out.append((p, load(p)))
     return out
 
 

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from truck_env.env import TruckTrailerEnv
+from truck_env.evaluation.files import atomic_write, check_output_path
 from truck_env.evaluation.policy import Policy
 from truck_env.evaluation.runner import _actions
 from truck_env.evaluation.stats import OUTCOMES
@@ -40,6 +41,38 @@ def _pyplot(flag: str, extra: str):
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def check_output_dir(directory: str | Path, flag: str) -> None:
+    """Refuses, before any episode runs, an output directory (``--plot``, ``--video``) that
+    exists and is not a directory, or whose parent cannot take it (``ValueError`` naming
+    ``flag``). A missing directory is made when the files are written."""
+    d = Path(directory)
+    if d.is_symlink() or (d.exists() and not d.is_dir()):
+        raise ValueError(f"{flag}: {d} exists and is not a directory")
+    if d.is_dir():
+        check_output_path(d / ".truck-env-probe", flag)
+    else:
+        check_output_path(d, flag)
+
+
+def check_extras(*, plot: bool = False, video: bool = False) -> None:
+    """Refuses, before any episode runs, ``--plot`` without matplotlib and ``--video`` without
+    moviepy (one-line ``ValueError``s)."""
+    if plot:
+        _pyplot("--plot", "plot")
+    if video:
+        try:
+            import moviepy  # noqa: F401
+        except ImportError:
+            raise ValueError("--video needs moviepy: pip install 'truck-env[video]'") from None
+
+
+def _save(fig, path: Path) -> None:
+    """``fig`` as a PNG written whole (``files.atomic_write``), never through a symlink or
+    over a device."""
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=120)
 
 
 def outcome_map_figure(report: dict[str, Any], r: dict[str, Any]):
@@ -197,13 +230,13 @@ def plot_report(report: dict[str, Any], directory: str | Path) -> list[Path]:
             fig.suptitle(f"{suite['name']}: trailer rear paths ({dyn} dynamics)")
             fig.tight_layout()
             f = d / f"trajectories_{_slug(suite['name'])}_{dyn}.png"
-            fig.savefig(f, dpi=120)
+            _save(fig, f)
             plt.close(fig)
             written.append(f)
         for r in rows if not small or suite["name"] == "grid" else []:
             fig = outcome_map_figure(report, r)
             f = d / f"outcomes_{_slug(suite['name'])}_{_slug(r['name'])}_{dyn}.png"
-            fig.savefig(f, dpi=120)
+            _save(fig, f)
             plt.close(fig)
             written.append(f)
     return written
