@@ -228,9 +228,6 @@ def write_html(
     directory, then ``os.replace``): a failure leaves no half-written file."""
     out = check_html_path(path)
     text = render_html(report, policies, gallery_cap=gallery_cap)
-    try:
-        with atomic_write(out) as f:
-            f.write(text)
-    except OSError as e:
-        raise ValueError(f"--html: cannot write {out}: {e.strerror or e}") from None
+    with atomic_write(out) as f:
+        f.write(text)
     return out
