@@ -12,6 +12,7 @@ mine = FuzzyController.from_fll("my_flc_t.fll")  # a path, or FLL text
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,10 @@ PRESETS = ("hand", "tuned")
 _PRESET_DIR = Path(__file__).resolve().parent / "presets"
 
 
+#: An FLL file larger than this is refused before it is read.
+MAX_FLL_BYTES = 2**20
+
+
 def load_fll(source: str | os.PathLike[str]) -> str:
     """FLL text from a path, or ``source`` itself when it already is FLL text."""
     if isinstance(source, str) and not source.strip():
@@ -35,8 +40,17 @@ def load_fll(source: str | os.PathLike[str]) -> str:
         isinstance(source, str) and "\n" not in source and not source.lstrip().startswith("Engine")
     ):
         path = Path(source)
-        if not path.is_file():
-            raise FileNotFoundError(f"FLL file not found: {path}")
+        try:
+            st = path.stat()
+        except FileNotFoundError:
+            raise FileNotFoundError(f"FLL file not found: {path}") from None
+        except OSError as e:
+            raise ValueError(f"{path}: cannot read the FLL file ({e.strerror or e})") from None
+        # Regular files only (a FIFO or device would block or never end), and bounded.
+        if not stat.S_ISREG(st.st_mode):
+            raise ValueError(f"{path}: not a regular file (an FLL file is expected)")
+        if st.st_size > MAX_FLL_BYTES:
+            raise ValueError(f"{path}: {st.st_size} bytes, an FLL file is at most {MAX_FLL_BYTES}")
         try:
             return path.read_text(encoding="utf-8")
         except UnicodeDecodeError as e:

@@ -201,7 +201,7 @@ def _check_args(args: argparse.Namespace) -> None:
             if v is not None:
                 raise ValueError(f"{flag} needs --safe-load")
     for flag, path in (("--fll-t", args.fll_t), ("--fll-c", args.fll_c)):
-        if path is not None and not Path(path).is_file():
+        if path is not None and not Path(path).exists():
             raise FileNotFoundError(f"{flag} file not found: {path}")
     for flag in ("--json", "--markdown", "--junit", "--write-baseline"):
         path = getattr(args, flag[2:].replace("-", "_"))

@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -40,7 +41,7 @@ from truck_env.evaluation.files import (
     read_bounded,
     write_bytes_atomic,
 )
-from truck_env.evaluation.report import SCHEMA, format_markdown
+from truck_env.evaluation.report import SCHEMA, format_markdown, md_escape, md_row
 from truck_env.evaluation.stats import OUTCOMES, compare
 
 
@@ -360,12 +361,15 @@ def format_gate(g: GateResult) -> str:
 
 def gate_markdown(g: GateResult) -> str:
     """The gate's comparison table as Markdown."""
-    out = [f"### {_gate_title(g)}", ""]
-    out.append("| " + " | ".join(_GATE_HEAD) + " |")
+    out = [f"### {md_escape(_gate_title(g))}", ""]
+    out.append(md_row(_GATE_HEAD))
     out.append("|" + "|".join("---" if i in (0, 1, 8) else "---:" for i in range(9)) + "|")
-    out += ["| " + " | ".join(r) + " |" for r in _gate_cells(g)]
+    out += [md_row(r) for r in _gate_cells(g)]
     if g.not_run:
-        out += ["", "In the baseline, not in this run (not gated): " + ", ".join(g.not_run)]
+        out += [
+            "",
+            "In the baseline, not in this run (not gated): " + md_escape(", ".join(g.not_run)),
+        ]
     return "\n".join(out) + "\n"
 
 
@@ -394,6 +398,22 @@ def failure_reasons(
             why = "regression: " + r.line()
             out.setdefault((r.policy, r.dynamics), []).append(("baseline", why))
     return out
+
+
+# Characters XML 1.0 cannot hold (C0 controls but tab, newline and carriage return; lone
+# surrogates; U+FFFE, U+FFFF).
+_XML_BAD = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
+
+
+def xml_text(text: Any) -> str:
+    """``text`` with every character XML 1.0 cannot hold written as ``\\xNN`` (or
+    ``\\uNNNN``), so the JUnit file parses whatever a policy is named."""
+
+    def sub(m: re.Match) -> str:
+        c = ord(m.group())
+        return f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}"
+
+    return _XML_BAD.sub(sub, str(text))
 
 
 def junit_xml(
@@ -443,6 +463,11 @@ def junit_xml(
             f = ET.SubElement(tc, "failure", message="; ".join(reasons), type="+".join(gates))
             f.text = "\n".join(reasons)
         ET.SubElement(tc, "system-out").text = "\n".join(out)
+    for el in root.iter():
+        if el.text:
+            el.text = xml_text(el.text)
+        for k, v in el.attrib.items():
+            el.attrib[k] = xml_text(v)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
 
@@ -455,7 +480,7 @@ def summary_markdown(
     if gate_result is not None:
         out += "\n" + gate_markdown(gate_result)
     if fail_lines:
-        out += "\n**Gate failed:**\n\n" + "".join(f"- {line}\n" for line in fail_lines)
+        out += "\n**Gate failed:**\n\n" + "".join(f"- {md_escape(line)}\n" for line in fail_lines)
     elif gate_result is not None:
         out += "\nGate passed.\n"
     return out

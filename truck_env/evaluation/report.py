@@ -25,6 +25,30 @@ def public_report(report: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+_MD_ESCAPES = {"\\": "\\\\", "|": "\\|", "&": "&amp;", "<": "&lt;", ">": "&gt;"}
+
+
+def md_escape(text: Any) -> str:
+    """``text`` safe inside a GitHub-flavoured Markdown table cell, heading or paragraph: one
+    line (line breaks and other control characters become spaces), ``|`` and ``\\``
+    backslash-escaped (GFM splits cells on any unescaped pipe, even in code), and ``&``, ``<``,
+    ``>`` as entities, so no raw HTML passes through. Renders as the original text."""
+    out = []
+    for ch in str(text):
+        if ch in _MD_ESCAPES:
+            out.append(_MD_ESCAPES[ch])
+        elif ch < " " or ch == "\x7f" or "\x80" <= ch <= "\x9f" or ch in "\u2028\u2029":
+            out.append(" ")
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
+def md_row(cells: Any) -> str:
+    """One GFM table row of escaped cells."""
+    return "| " + " | ".join(md_escape(c) for c in cells) + " |"
+
+
 def _f(v: float | None, fmt: str = ".2f") -> str:
     return "-" if v is None else format(v, fmt)
 
@@ -110,16 +134,19 @@ def format_table(report: dict[str, Any]) -> str:
 
 
 def format_markdown(report: dict[str, Any]) -> str:
-    """The report as GitHub-flavoured Markdown (for a CI job summary)."""
-    out = [f"## truck-env eval: {report['suite']['name']}", "", _header(report), ""]
-    out.append("| " + " | ".join(_HEAD) + " |")
+    """The report as GitHub-flavoured Markdown (for a CI job summary); every name and header
+    escaped (``md_escape``) so the table renders with its columns whatever the names hold."""
+    name = md_escape(report["suite"]["name"])
+    out = [f"## truck-env eval: {name}", "", md_escape(_header(report)), ""]
+    out.append(md_row(_HEAD))
     out.append("|" + "|".join("---" if i < 2 else "---:" for i in range(len(_HEAD))) + "|")
-    out += ["| " + " | ".join(r) + " |" for r in _rows(report)]
+    out += [md_row(r) for r in _rows(report)]
     comp = _comparison_lines(report)
     if comp:
-        out += ["", *[f"- {c}" for c in comp]]
+        out += ["", *[f"- {md_escape(c)}" for c in comp]]
     cases = report["suite"]["cases"]
     if len(cases) <= 200:
+        # The one raw HTML of the page: GitHub's collapsible block, around numbers only.
         out += ["", f"<details><summary>{len(cases)} cases (x, y, alpha, beta)</summary>", ""]
         out += ["| # | x | y | alpha | beta |", "|---:|---:|---:|---:|---:|"]
         out += [f"| {i} | " + " | ".join(f"{v:.3f}" for v in c) + " |" for i, c in enumerate(cases)]

@@ -28,6 +28,7 @@ import io
 import json
 import os
 import re
+import stat
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -36,7 +37,7 @@ import numpy as np
 
 from truck_env.config import ACTION_MODES
 from truck_env.env import TruckTrailerEnv
-from truck_env.evaluation.files import atomic_write
+from truck_env.evaluation.files import MAX_DEPTH, atomic_write, check_depth
 from truck_env.evaluation.policy import Policy, load_sb3_model, one_torch_thread
 
 FORMAT = "truck-env/safe-model/1"
@@ -64,6 +65,12 @@ _DEFAULTS = {
 _N_CRITICS = {"SAC": 2, "TD3": 2, "DDPG": 1}
 _MANIFEST_KEYS = {"format", "algo", "mode", "net_arch", "activation", "n_critics", "clip_mean"}
 _MAX_BYTES = 256 * 2**20
+#: manifest.json larger than this is refused before it is read.
+_MAX_MANIFEST_BYTES = 64 * 2**10
+#: Declared architectures are capped before anything is built: each hidden layer at most
+#: ``MAX_LAYER`` units, at most ``MAX_LAYERS`` hidden layers and ``MAX_CRITICS`` critics, and
+#: at most ``MAX_PARAMS`` weights in all (64 MiB of float32; SB3's defaults have < 300,000).
+MAX_LAYER, MAX_LAYERS, MAX_CRITICS, MAX_PARAMS = 4096, 16, 16, 2**24
 _EXPORT_HINT = (
     "export a safe archive from a model you trust with `truck-env export-safe IN.zip OUT.zip`"
 )
@@ -77,6 +84,11 @@ def parse_net_arch(text: str) -> list[int]:
         raise ValueError(f"invalid --net-arch {text!r}: expected sizes like 64,64") from None
     if not layers or any(v < 1 for v in layers):
         raise ValueError(f"invalid --net-arch {text!r}: expected sizes like 64,64")
+    if len(layers) > MAX_LAYERS or max(layers) > MAX_LAYER:
+        raise ValueError(
+            f"invalid --net-arch {text!r}: allowed at most {MAX_LAYERS} layers of at most "
+            f"{MAX_LAYER} units"
+        )
     return layers
 
 
@@ -87,10 +99,19 @@ def _check_net_arch(v: Any, algo: str, where: str) -> list[int] | dict[str, list
         )
 
     heads = ("pi", "vf") if algo in ("PPO", "A2C") else ("pi", "qf")
+    out: list[int] | dict[str, list[int]] | None = None
     if sizes(v):
-        return list(v)
-    if isinstance(v, dict) and set(v) == set(heads) and all(sizes(x) for x in v.values()):
-        return {k: list(v[k]) for k in heads}
+        out = list(v)
+    elif isinstance(v, dict) and set(v) == set(heads) and all(sizes(x) for x in v.values()):
+        out = {k: list(v[k]) for k in heads}
+    if out is not None:
+        for layers in out.values() if isinstance(out, dict) else (out,):
+            if len(layers) > MAX_LAYERS or max(layers, default=0) > MAX_LAYER:
+                raise ValueError(
+                    f"{where}: net_arch {v!r} for {algo}: allowed at most {MAX_LAYERS} layers "
+                    f"of at most {MAX_LAYER} units"
+                )
+        return out
     raise ValueError(
         f"{where}: invalid net_arch {v!r} for {algo}: allowed a list of layer sizes or "
         f"{{{heads[0]!r}: [...], {heads[1]!r}: [...]}}"
@@ -105,8 +126,16 @@ def read_safe_archive(path: str | os.PathLike) -> tuple[dict[str, Any] | None, b
     """The manifest (or None) and the raw ``policy.pth`` of a safe archive; refuses any
     archive holding an entry outside ``ALLOWED``, before reading anything."""
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"model file not found: {p}")
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"model file not found: {p}") from None
+    except OSError as e:
+        raise _refuse(p, f"cannot read it ({e.strerror or e})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise _refuse(p, "not a regular file")
+    if st.st_size > _MAX_BYTES:
+        raise _refuse(p, f"{st.st_size} bytes (limit {_MAX_BYTES})")
     try:
         z = zipfile.ZipFile(p)
     except (zipfile.BadZipFile, OSError) as e:
@@ -132,6 +161,10 @@ def read_safe_archive(path: str | os.PathLike) -> tuple[dict[str, Any] | None, b
         for i in infos:
             if i.file_size > _MAX_BYTES:
                 raise _refuse(p, f"{i.filename} is {i.file_size} bytes (limit {_MAX_BYTES})")
+            if i.filename == "manifest.json" and i.file_size > _MAX_MANIFEST_BYTES:
+                raise _refuse(
+                    p, f"manifest.json is {i.file_size} bytes (limit {_MAX_MANIFEST_BYTES})"
+                )
         try:
             weights = z.read("policy.pth")
             manifest_raw = z.read("manifest.json") if "manifest.json" in names else None
@@ -140,9 +173,11 @@ def read_safe_archive(path: str | os.PathLike) -> tuple[dict[str, Any] | None, b
     manifest = None
     if manifest_raw is not None:
         try:
-            manifest = json.loads(manifest_raw.decode("utf-8"))
+            manifest = check_depth(json.loads(manifest_raw.decode("utf-8")), "manifest.json")
         except (UnicodeDecodeError, json.JSONDecodeError) as e:
             raise _refuse(p, f"manifest.json is not JSON ({e})") from None
+        except (RecursionError, ValueError):
+            raise _refuse(p, f"manifest.json is nested deeper than {MAX_DEPTH} levels") from None
         if not isinstance(manifest, dict):
             raise _refuse(p, "manifest.json is not a JSON object")
         unknown = sorted(set(manifest) - _MANIFEST_KEYS)
@@ -188,8 +223,8 @@ def _declared(p: Path, manifest, algo, net_arch, activation, mode) -> dict[str, 
         raise _refuse(p, str(e).removeprefix(f"{where}: ")) from None
     if a in _N_CRITICS:
         n = m.setdefault("n_critics", _N_CRITICS[a])
-        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-            raise _refuse(p, f"invalid n_critics {n!r}: allowed an integer >= 1")
+        if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= MAX_CRITICS:
+            raise _refuse(p, f"invalid n_critics {n!r}: allowed an integer in [1, {MAX_CRITICS}]")
     elif "n_critics" in m:
         raise _refuse(p, f"n_critics is not a {a} setting")
     if a == "SAC":
@@ -198,9 +233,52 @@ def _declared(p: Path, manifest, algo, net_arch, activation, mode) -> dict[str, 
             raise _refuse(p, f"invalid clip_mean {c!r}: allowed a number > 0")
     elif "clip_mean" in m:
         raise _refuse(p, f"clip_mean is not a {a} setting")
+    params = _weights(m["net_arch"], m.get("n_critics", 1))
+    if params > MAX_PARAMS:
+        raise _refuse(p, f"net_arch {m['net_arch']} declares {params} weights (limit {MAX_PARAMS})")
     m["algo"] = a
     m["format"] = FORMAT
     return m
+
+
+def _weights(net_arch: list[int] | dict[str, list[int]], critics: int) -> int:
+    """About how many weights a declared policy has (4 observations, 1 action): the actor's
+    and each critic's layers, an upper estimate without building anything."""
+    pi, vf = (
+        (net_arch["pi"], net_arch.get("vf", net_arch.get("qf")))
+        if isinstance(net_arch, dict)
+        else (net_arch, net_arch)
+    )
+
+    def mlp(sizes: list[int], n_in: int) -> int:
+        dims = [n_in, *sizes, 1]
+        return sum((a + 1) * b for a, b in zip(dims, dims[1:], strict=False))
+
+    return 2 * mlp(pi, 4) + critics * mlp(vf, 5)
+
+
+def _check_inner_zip(p: Path, raw: bytes) -> None:
+    """``policy.pth`` is itself a zip (torch's format): every entry must be stored, not
+    compressed (torch never compresses), with its declared size its stored size, so nothing
+    inflates beyond the bytes at hand; checked before torch reads a byte."""
+    if not zipfile.is_zipfile(io.BytesIO(raw)):
+        return  # torch's legacy format: tensors are stored raw, bounded by len(raw)
+    try:
+        with zipfile.ZipFile(io.BytesIO(raw)) as inner:
+            infos = inner.infolist()
+    except (zipfile.BadZipFile, OSError, EOFError) as e:
+        raise _refuse(p, f"policy.pth is a corrupt zip ({e})") from None
+    total = 0
+    for i in infos:
+        if i.compress_type != zipfile.ZIP_STORED or i.file_size != i.compress_size:
+            raise _refuse(
+                p,
+                f"policy.pth entry {i.filename!r} is compressed ({i.compress_size} bytes "
+                f"declaring {i.file_size}); torch writes stored entries only",
+            )
+        total += i.file_size
+    if total > len(raw):
+        raise _refuse(p, f"policy.pth declares {total} bytes in {len(raw)}")
 
 
 def build_policy(decl: dict[str, Any]):
@@ -243,6 +321,7 @@ def load_weights(p: Path, raw: bytes) -> dict[str, Any]:
     """``torch.load(weights_only=True)`` of ``policy.pth``: a dict of tensors, or refused."""
     import torch
 
+    _check_inner_zip(p, raw)
     try:
         state = torch.load(io.BytesIO(raw), weights_only=True, map_location="cpu")
     except Exception as e:  # noqa: BLE001 - torch raises many kinds on a bad file

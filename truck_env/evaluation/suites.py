@@ -48,6 +48,7 @@ import numpy as np
 from truck_env import _core
 from truck_env.config import STATE_NAMES as COLUMNS
 from truck_env.config import validate_state
+from truck_env.evaluation.files import read_bounded
 
 __all__ = ["SUITES", "Suite", "load_suite_file", "make_suite", "validate_state"]
 
@@ -175,6 +176,8 @@ def _read_json(text: str, where: str) -> list[tuple[float, ...]]:
         data = json.loads(text)
     except json.JSONDecodeError as e:
         raise ValueError(f"{where}:{e.lineno}: invalid JSON: {e.msg}") from None
+    except RecursionError:
+        raise ValueError(f"{where}: invalid JSON: nested too deeply") from None
     if not isinstance(data, list):
         raise ValueError(f"{where}:1: expected a JSON list of cases, got {type(data).__name__}")
     # Find where each top-level item starts, for line-numbered errors.
@@ -203,13 +206,16 @@ def _read_json(text: str, where: str) -> list[tuple[float, ...]]:
     return rows
 
 
+#: A suite file larger than this is refused before it is read (about 400,000 cases).
+MAX_SUITE_FILE_BYTES = 32 * 2**20
+
+
 def load_suite_file(path: str | Path) -> Suite:
     """A suite from a CSV or JSON file (chosen by the ``.json`` suffix, else by content)."""
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"suite file not found: {p}")
+    raw = read_bounded(p, "suite file", MAX_SUITE_FILE_BYTES)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ValueError(f"{p}: not a text file ({e.reason})") from None
     is_json = p.suffix.lower() == ".json" or text.lstrip().startswith("[")

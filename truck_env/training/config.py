@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from truck_env.config import parse_start
+from truck_env.evaluation.files import MAX_DEPTH, check_depth, read_text_bounded
 from truck_env.evaluation.suites import SUITES, make_suite
 
 ALGOS = ("PPO", "SAC", "TD3", "DAgger")
@@ -51,16 +52,22 @@ TOP_KEYS = {
 EVAL_KEYS = {"suite", "suites", "episodes", "seed", "every"}
 
 
+#: A config larger than this is refused before it is read.
+MAX_TOML_BYTES = 4 * 2**20
+
+
 def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, Any]:
     """A TOML file as a dict: ``FileNotFoundError`` if missing, ``ValueError`` naming the file
-    (with TOML's line and column) if malformed."""
+    (with TOML's line and column) if malformed, nested deeper than ``files.MAX_DEPTH``, larger
+    than ``MAX_TOML_BYTES`` or not a regular file (``files.read_text_bounded``)."""
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"{what} not found: {p}")
+    text = read_text_bounded(p, what, MAX_TOML_BYTES)
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        return check_depth(tomllib.loads(text), str(p))
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"{p}: {e}") from None
+    except RecursionError:
+        raise ValueError(f"{p}: nested deeper than {MAX_DEPTH} levels") from None
 
 
 def eval_suite(ev: dict[str, Any]):
