@@ -56,6 +56,10 @@ EVAL_KEYS = {"suite", "suites", "episodes", "seed", "every"}
 MAX_TOML_BYTES = 4 * 2**20
 
 
+#: Hyperparameters that are counts (SB3 asserts on them deep inside, or loops forever).
+POSITIVE_HYPERPARAMS = ("n_steps", "batch_size", "n_epochs", "buffer_size")
+
+
 def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, Any]:
     """A TOML file as a dict: ``FileNotFoundError`` if missing, ``ValueError`` naming the file
     (with TOML's line and column) if malformed, nested deeper than ``files.MAX_DEPTH``, larger
@@ -155,7 +159,13 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
                 f"{p}: [eval] suites: bad entry {item!r}: allowed a suite of {', '.join(SUITES)}"
                 ", optionally followed by :standard or :strict"
             )
-    cfg.setdefault("hyperparams", {})
+    hp = cfg.setdefault("hyperparams", {})
+    if not isinstance(hp, dict):
+        raise ValueError(f"{p}: [hyperparams] must be a table, got {hp!r}")
+    for key in POSITIVE_HYPERPARAMS:
+        v = hp.get(key)
+        if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 1):
+            raise ValueError(f"{p}: hyperparams.{key} must be an integer >= 1, got {v!r}")
     if "init" in cfg:
         cfg["init"] = check_init(cfg["init"], p, algo)
     if algo == "DAgger":
