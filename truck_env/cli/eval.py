@@ -23,6 +23,13 @@ from truck_env.evaluation.safe_model import ACTIVATIONS, parse_net_arch
 from truck_env.evaluation.suites import SUITES, load_suite_file, make_suite
 
 
+def _net_arch(text: str) -> list[int]:
+    try:
+        return parse_net_arch(text)
+    except ValueError as e:  # argparse then prints our message, not "invalid value"
+        raise argparse.ArgumentTypeError(str(e).removeprefix("invalid --net-arch ")) from None
+
+
 def add_parser(sub) -> argparse.ArgumentParser:
     """Adds ``truck-env eval`` to the CLI's subparsers."""
     e = sub.add_parser(
@@ -69,7 +76,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     g.add_argument(
         "--net-arch",
-        type=parse_net_arch,
+        type=_net_arch,
         metavar="N,N",
         help="with --safe-load and no manifest: hidden layer sizes, e.g. 64,64 (SB3's default "
         "for the algorithm)",
