@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 from typing import Any
 
 import numpy as np
@@ -25,23 +26,22 @@ def public_report(report: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-_MD_ESCAPES = {"\\": "\\\\", "|": "\\|", "&": "&amp;", "<": "&lt;", ">": "&gt;"}
+_MD_ESCAPES = {"\\": "\\\\", "|": "\\|", "&": "&amp;"}
+# What GFM can read as raw HTML: "<" before a tag name, "/", "!" or "?" (an "<" before a
+# space or "=", as in "|x| <= 3", is plain text and stays as it is).
+_HTML_START = re.compile(r"<(?=[A-Za-z/!?])")
+_CONTROL = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029]")
 
 
 def md_escape(text: Any) -> str:
     """``text`` safe inside a GitHub-flavoured Markdown table cell, heading or paragraph: one
     line (line breaks and other control characters become spaces), ``|`` and ``\\``
-    backslash-escaped (GFM splits cells on any unescaped pipe, even in code), and ``&``, ``<``,
-    ``>`` as entities, so no raw HTML passes through. Renders as the original text."""
-    out = []
-    for ch in str(text):
-        if ch in _MD_ESCAPES:
-            out.append(_MD_ESCAPES[ch])
-        elif ch < " " or ch == "\x7f" or "\x80" <= ch <= "\x9f" or ch in "\u2028\u2029":
-            out.append(" ")
-        else:
-            out.append(ch)
-    return "".join(out)
+    backslash-escaped (GFM splits cells on any unescaped pipe, even in code), ``&`` as
+    ``&amp;`` and an ``<`` that could open a tag as ``&lt;``, so no raw HTML passes through.
+    Renders as the original text."""
+    text = _CONTROL.sub(" ", str(text))
+    text = "".join(_MD_ESCAPES.get(ch, ch) for ch in text)
+    return _HTML_START.sub("&lt;", text)
 
 
 def md_row(cells: Any) -> str:
