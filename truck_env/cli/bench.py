@@ -17,13 +17,15 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from truck_env.evaluation.files import check_output_path, write_bytes_atomic
     from truck_env.tools.bench import report
     from truck_env.tools.bench import run as run_bench
 
+    if args.json:
+        check_output_path(args.json, "--json")
     results = run_bench(quick=args.quick)
     print(report(results))
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=2, default=float)
-            f.write("\n")
+        text = json.dumps(results, indent=2, default=float) + "\n"
+        write_bytes_atomic(args.json, text, "--json")
     return 0

@@ -184,7 +184,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
         metavar="D",
         help="with --baseline: also fail on any drop larger than D (a fraction in [0, 1])",
     )
-    b.add_argument("--write-baseline", metavar="PATH", help="store this run's report as a baseline")
+    b.add_argument(
+        "--write-baseline",
+        metavar="PATH",
+        help="store this run's report as a baseline, only when every gate passed (exit 0)",
+    )
     o.add_argument("--backend", choices=BACKENDS, default="auto", help=argparse.SUPPRESS)
     r = e.add_argument_group("ray (the ray extra)")
     r.add_argument("--ray", action="store_true", help="shard the suite across Ray workers")

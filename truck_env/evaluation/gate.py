@@ -1,6 +1,7 @@
 """CI gates over a benchmark report: the regression gate against a stored report, the
 ``--min-success`` gate's per-entry reasons, the JUnit XML and the Markdown job summary, and the
-atomic file writes they use (``truck-env eval --baseline/--junit/--write-baseline``).
+file helpers they use (``truck-env eval --baseline/--junit/--write-baseline``; the bounded
+reads and the writes that never replace what is not a regular file are ``files``').
 
 ## Regression gate (``gate``)
 
@@ -16,7 +17,8 @@ The two reports must measure the same thing (``check_compatible``): the same sch
 name and version, the same cases in the same order, the same ``tol_x`` and ``tol_alpha``, the
 same set of dynamics and the same step limit, and the baseline must hold every entry of this
 run; otherwise a ``BaselineMismatch`` (a ``ValueError``) names every difference in one line.
-Entries of the baseline that this run lacks are listed, not gated.
+Entries of the baseline that this run lacks are listed, not gated. A baseline holding two
+entries for one (policy, dynamics) is refused when it is read (``validate_report``).
 
 Everything here but the two file helpers (``load_baseline``, ``write_text_atomic``) is a pure
 function of its arguments.

@@ -40,7 +40,13 @@
 ```
 
 Setpoint-mode labels are for the shipped FLC_C as the inner loop. The file holds no timings,
-so the same command writes the same bytes. ``verify`` replays every stored sequence in a fresh
+so the same command writes the same bytes. Every read of a label file (``load``: ``--labels``,
+``--verify`` and the shipped files ``shipped`` finds) checks it whole (``check``) before
+anything is taken from it: the schema and the suite's identity, the task's fields, case ids
+integers in ``[0, n)``, each once, so all ``n`` are there, each start equal to the suite's case
+bit for bit, every label one of ``LABELS`` and ``counts`` equal to the labels' tallies; a file
+that fails is refused with one line naming it and its first problem, so no ceiling is ever
+computed from an unchecked file. ``verify`` replays every stored sequence in a fresh
 env (dockable ones must dock at their last action, unproven ones must end as stored) and
 rechecks every infeasibility proof, after checking the file is for this truck-env's version of
 the suite (``LabelMismatch`` otherwise). ``report_ceiling`` scores an eval report against the
