@@ -665,10 +665,20 @@ def test_junit_xml_is_valid_with_control_characters_in_names():
 
 def test_every_case_has_a_row_in_the_reliability_table():
     text = (ROOT / "docs/reliability-rows.md").read_text()
-    rows = [line for line in text.splitlines() if line.startswith("| ")]
-    assert len(rows) >= 20
-    assert all(line.count(" | ") >= 1 and line.endswith(" |") for line in rows)
+    # The rows render as the README's two-column table (header + 18 rows).
+    (table,), _ = _tables(text)
+    assert table[0] == ["input", "what happens"] and len(table) == 19
+    assert all(len(r) == 2 for r in table), [r for r in table if len(r) != 2]
     for needle in ("negative", "counts", "symlink", "FIFO", "/dev/zero", "O_TMPFILE",
                    "--write-baseline", "exit 3", "nested", "n_steps", "net_arch", "policy.pth",
                    "Markdown", "JUnit"):  # fmt: skip
         assert needle in text, needle
+
+
+@pytest.mark.parametrize("kind", ["fifo", "symlink", "device"])
+def test_certify_out_that_is_not_a_regular_file_is_refused(kind, tmp_path, capsys):
+    p = _special(tmp_path, kind)
+    before = os.lstat(p)
+    msg = one_line(capsys, "certify", "--suite", "paper", "--out", str(p))
+    assert msg.startswith(f"truck-env: error: --out: {p} exists and is a"), msg
+    assert stat.S_IFMT(os.lstat(p).st_mode) == stat.S_IFMT(before.st_mode)
