@@ -423,6 +423,8 @@ def test_a_suite_file_and_an_fll_file_are_read_bounded(tmp_path, capsys):
     assert str(deep) in msg and "nested too deeply" in msg
     msg = one_line(capsys, "eval", "--no-progress", "--suite", "paper", "--fll-t", str(fifo))
     assert f"{fifo}: not a regular file" in msg
+    msg = one_line(capsys, "eval", "--no-progress", "--suite", "paper", "--model", str(fifo))
+    assert msg == f"truck-env: error: model file {fifo}: not a regular file"
 
 
 # --------------------------------------------------------------------------- safe-load

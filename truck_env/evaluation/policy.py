@@ -157,6 +157,8 @@ def load_sb3_model(path: str, algo: str | None) -> tuple[Any, str]:
     (``safe_model.load_safe`` is the path for the others)."""
     p = Path(path)
     if not p.is_file():
+        if p.exists():  # a FIFO or device would block or never end
+            raise ValueError(f"model file {p}: not a regular file")
         raise FileNotFoundError(f"model file not found: {p}")
     try:
         import stable_baselines3 as sb3
