@@ -67,7 +67,7 @@ import numpy as np
 from truck_env import _core
 from truck_env.config import make_config
 from truck_env.env import TruckTrailerEnv
-from truck_env.evaluation.files import parse_json, read_bounded, read_text_bounded
+from truck_env.evaluation.files import parse_json, read_bounded
 from truck_env.evaluation.suites import VERSIONS, Suite, make_suite
 
 SCHEMA = "truck-env/labels/1"
@@ -343,6 +343,10 @@ def load(path: str | Path) -> dict[str, Any]:
         raw = read_bounded(p, "label file", MAX_LABEL_BYTES)
     except FileNotFoundError:
         raise FileNotFoundError(f"label file not found: {p}") from None
+    return _load_bytes(p, raw)
+
+
+def _load_bytes(p: Path, raw: bytes) -> dict[str, Any]:
     key = hashlib.sha256(raw).digest()
     if key in _CHECKED:
         return _CHECKED[key]
@@ -462,12 +466,13 @@ def shipped(suite: Suite) -> list[tuple[Path, dict[str, Any]]]:
         return []
     dig, out = digest(suite.cases), []
     for p in sorted(SHIPPED.glob("*.json")):
+        raw = read_bounded(p, "label file", MAX_LABEL_BYTES)
         try:
-            head = _head(read_text_bounded(p, "label file", MAX_LABEL_BYTES))
-        except (json.JSONDecodeError, RecursionError):
+            head = _head(raw.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
             head = None
         if not isinstance(head, dict) or not isinstance(head.get("suite"), dict):
-            load(p)  # the whole file's first problem, named
+            _load_bytes(p, raw)  # the whole file's first problem, named
             continue
         s = head["suite"]
         if (
@@ -475,7 +480,7 @@ def shipped(suite: Suite) -> list[tuple[Path, dict[str, Any]]]:
             and s.get("version") == suite.version
             and s.get("digest") == dig
         ):
-            out.append((p, load(p)))
+            out.append((p, _load_bytes(p, raw)))
     return out
 
 
