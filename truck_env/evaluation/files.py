@@ -10,11 +10,13 @@ file larger than the caller's limit is refused before it is read; JSON nested de
 Writing (``check_output_path``, ``atomic_write``): a target that exists and is not a regular
 file (a symlink, directory, FIFO, device node) is refused, never replaced; the directory must
 exist and take a new file (probed with an unnamed temporary file). The content is written to
-an unnamed file (Linux ``O_TMPFILE``) that gets a name only when it is complete: it is linked
-under a hidden name and renamed over the target at once, so a kill while writing leaves
-nothing behind, and a reader sees the old file or the complete new one. Where ``O_TMPFILE``
-is not supported the file is written under a hidden ``.<name>.*.tmp`` name, removed on any
-error.
+an unnamed file (Linux ``O_TMPFILE``) that gets a name only when it is complete: a new file is
+linked under its own name (``linkat``), an existing one is replaced by linking the complete
+file under a hidden ``.<name>.*.tmp`` name and renaming it over the target in the next system
+call. So a kill while writing leaves nothing behind (only a kill between those two calls could
+leave the hidden name), and a reader sees the old file or the complete new one. Where
+``O_TMPFILE`` is not supported (or ``/proc`` is not mounted) the file is written under the
+hidden name from the start, removed on any error, though not after a kill.
 """
 
 from __future__ import annotations
