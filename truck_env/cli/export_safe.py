@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from truck_env.evaluation.files import check_output_path
     from truck_env.evaluation.safe_model import export_safe
 
-    check_output_path(args.dst, "export-safe OUT.zip")
+    check_output_path(args.dst, "export-safe")
     manifest = export_safe(args.src, args.dst, mode=args.mode, algo=args.algo)
     print(f"wrote {args.dst}: {json.dumps(manifest)}")
     return 0
