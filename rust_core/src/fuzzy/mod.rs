@@ -13,7 +13,7 @@
 //!   variable's range (see [`centroid`]); there is no sampling grid. Engines with the common
 //!   structure (at most two output terms over any point, few terms per input point: the
 //!   shipped FLC_C and FLC_T) take a compiled fast path with the centroid in closed form,
-//!   within 1e-12 of the output range of the general path's (see `fast.rs`);
+//!   within 1e-12 of the output range of the general path's (see `fast`);
 //! - inputs outside a variable's range are clamped to it;
 //! - if no rule fires (or the fired consequents have no area inside the output range), the
 //!   output is the output variable's `default` if it is finite, else the midpoint of the output
