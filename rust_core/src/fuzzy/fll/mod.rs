@@ -21,9 +21,13 @@
 //! implement (Maximum, Centroid, Minimum, Minimum). Anything else is rejected with its line.
 //! The Centroid resolution is accepted and ignored: our centroid is exact.
 
+mod rule;
+
+pub(super) use rule::parse_rule;
+
 use super::{
-    parse_rule, validate_name, validate_range, Engine, InputVariable, OutputVariable, RuleBlock,
-    Shape, Term, MAX_INPUTS, MAX_INPUT_TERMS, MAX_OUTPUT_TERMS, MAX_RULES,
+    validate_name, validate_range, Engine, InputVariable, OutputVariable, RuleBlock, Shape, Term,
+    MAX_INPUTS, MAX_INPUT_TERMS, MAX_OUTPUT_TERMS, MAX_RULES,
 };
 use crate::error::{Error, Result};
 use std::fmt::Write;
