@@ -276,6 +276,39 @@ fn fast_paths_match_the_general_path() {
     }
 }
 
+/// An engine with the direct path but more output terms than the small path's scratch holds:
+/// where nothing fires (between the input terms), `infer_block` falls back as
+/// `infer_unchecked` does (the general path) instead of indexing past the small scratch.
+#[test]
+fn infer_block_falls_back_as_infer_unchecked_on_large_direct_engines() {
+    let terms = |p: &str, n: usize, step: f64, w: f64| -> Vec<Term> {
+        (0..n)
+            .map(|k| {
+                let a = step * k as f64;
+                Term::triangle(&format!("{p}{k}"), a, a + 0.5 * w, a + w).unwrap()
+            })
+            .collect()
+    };
+    let x = InputVariable::new("x", (0.0, 100.0), terms("i", 10, 10.0, 4.0)).unwrap();
+    let o = OutputVariable::new("o", (0.0, 11.0), terms("o", 10, 1.0, 2.0)).unwrap();
+    let rules: Vec<String> = (0..10)
+        .map(|k| format!("if x is i{k} then o is o{k}"))
+        .collect();
+    let rules: Vec<&str> = rules.iter().map(String::as_str).collect();
+    let e = Engine::new("large", vec![x], o, &rules).unwrap();
+    assert!(e.compiled.direct.is_some() && !e.is_small());
+    let xs: Vec<f64> = (0..=4000).map(|k| -1.0 + k as f64 * 0.0255).collect();
+    let mut out = vec![0.0; xs.len()];
+    e.infer_block(&xs, &mut out);
+    let mut unfired = 0;
+    for (x, o) in xs.iter().zip(&out) {
+        let want = e.infer_unchecked(&[*x]);
+        assert_eq!(o.to_bits(), want.value.to_bits(), "x {x}");
+        unfired += usize::from(!want.fired);
+    }
+    assert!(unfired > 1000, "{unfired} rows without a firing rule");
+}
+
 #[test]
 fn engine_is_send_and_sync() {
     fn check<T: Send + Sync>() {}

@@ -13,13 +13,15 @@ const SMALL_IN: usize = 32;
 const SMALL_BREAKS: usize = 4 * SMALL_OUT + 2;
 
 impl Engine {
-    /// One row of `infer_block` on an engine with the direct path: its centroid, else the
-    /// small path's value (as `infer_unchecked`).
+    /// One row of `infer_block` on an engine with the direct path: its centroid, else what
+    /// `infer_unchecked` falls back to (the small path's value, or the general path's on an
+    /// engine too large for the small path's scratch).
     #[inline(always)]
     pub(in crate::fuzzy) fn infer_direct_row(&self, row: &[f64]) -> f64 {
         match self.infer_direct(row) {
             Some(v) => v,
-            None => self.infer_small::<true>(row).value,
+            None if self.is_small() => self.infer_small::<true>(row).value,
+            None => self.infer_general(row).value,
         }
     }
 
