@@ -11,7 +11,8 @@ use super::{
 use super::{MAX_INPUTS, MAX_INPUT_TERMS, MAX_OUTPUT_TERMS, MAX_RULES};
 use crate::error::{Error, Result};
 
-/// Flat index form of the rules and terms, built once; drives the allocation-free fast path.
+/// Flat index form of the rules and terms, built once; every inference path reads it (the
+/// general path its flat arrays, the fast path its tables too).
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Compiled {
     /// Per input: `(lo, hi, first term, end term)` in `in_points`.

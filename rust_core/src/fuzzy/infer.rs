@@ -39,19 +39,27 @@ impl Engine {
     /// input variable (extra values are ignored; a shorter slice panics); a NaN input has
     /// membership 0 in every term.
     ///
-    /// Engines of at most 8 output terms and 32 input terms (the paper's controllers and
-    /// most hand-written ones) take a fast path: small scratch arrays, only the terms that
-    /// can be positive (a lookup by cell, for inputs whose terms overlap at most three at a
-    /// time) and only the rules that can fire (those on a firing term of the first input,
-    /// plus the rules not on the first input) evaluated; a rule that cannot fire has
-    /// strength 0 and changes no clip level. Up to there the arithmetic is the general
-    /// path's, so are the clip levels' bits. If the output terms overlap at most two at a
-    /// time, the centroid is then taken in closed form (`fast::FastOutput`): the same
-    /// exact centroid with other rounding, within 1e-12 of the output range of the general
-    /// path's; with every input sparse too, a table by input cells gives the rules and the
-    /// consequents directly (`fast::Direct`). Every caller (`FlcC`, `FlcT`, `Episode`,
-    /// `Batch`, the fused runs, `infer_block`) goes through here, so they agree bit for
-    /// bit.
+    /// Three paths, chosen by the engine's structure when it is built:
+    /// - the direct path (`fast::Direct`), for an engine of any size whose every input is
+    ///   sparse (its terms overlap at most three at a time), whose output terms overlap at
+    ///   most two at a time and whose tables stay small (at most four inputs): a table by
+    ///   the inputs' cells gives the terms that can be positive, the rules that can fire and
+    ///   their consequents, and the centroid is taken in closed form over those consequents;
+    /// - else, for engines of at most 8 output terms and 32 input terms (the paper's
+    ///   controllers and most hand-written ones, and a row the direct path gives no value),
+    ///   the small-scratch path: only the terms that can be positive (a lookup by cell, for
+    ///   the sparse inputs) and only the rules that can fire (those on a firing term of the
+    ///   first input, plus the rules not on the first input) evaluated; a rule that cannot
+    ///   fire has strength 0 and changes no clip level. Up to there the arithmetic is the
+    ///   general path's, so are the clip levels' bits. The centroid is then the closed form
+    ///   where the output has it (`fast::FastOutput`), else the general path's;
+    /// - else the general path ([`Engine::infer_general`]).
+    ///
+    /// The closed form is the same exact centroid with other rounding: **not** the general
+    /// path's bits, but within 1e-12 of the output range of them; every other step gives
+    /// the general path's bits. Every caller (`FlcC`, `FlcT`, `Episode`, `Batch`, the fused
+    /// runs) takes this function or [`Engine::infer_block`], which gives its bits row by
+    /// row, so they agree bit for bit.
     #[inline]
     pub fn infer_unchecked(&self, inputs: &[f64]) -> Inference {
         if let Some(value) = self.infer_direct(inputs) {
@@ -109,7 +117,8 @@ impl Engine {
         }
     }
 
-    /// [`Engine::infer_unchecked`] without the closed-form centroid: the general path's
+    /// [`Engine::infer_unchecked`] without the closed-form centroid (so without the direct
+    /// path too): the small-scratch path where the engine is small, with the general path's
     /// bits (for the tests that say so).
     #[inline]
     #[doc(hidden)]
@@ -121,8 +130,11 @@ impl Engine {
         }
     }
 
-    /// The general path: every membership, every rule, scratch for the largest engine.
-    /// [`Engine::infer_unchecked`] gives the same bits; kept for the tests that say so.
+    /// The general path: every membership, every rule, scratch for the largest engine, the
+    /// exact centroid of [`centroid::centroid`]. [`Engine::infer_same_bits`] gives the same
+    /// bits; [`Engine::infer_unchecked`] too on engines without the closed-form centroid, and
+    /// on those with it (the shipped FLC_C and FLC_T) values within 1e-12 of the output
+    /// range, rounded differently. Kept for the tests and benchmarks that compare with it.
     #[inline]
     #[doc(hidden)]
     pub fn infer_general(&self, inputs: &[f64]) -> Inference {

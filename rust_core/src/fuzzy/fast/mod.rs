@@ -19,8 +19,19 @@
 //! `min(mu_i, mu_j)` is a quasi-concave polyline built when the engine is, cut at the level
 //! `min(h_i, h_j)` in closed form. No break sorting, no envelope walk. The result is the
 //! exact centroid up to rounding, like the general path's, but the rounding differs: the two
-//! agree within 1e-12 of the output range (tests below). An aggregate with a tiny or
-//! non-finite area (below [`TINY_AREA`]) is redone by the general path.
+//! agree within 1e-12 of the output range (the tests in `tests`). An aggregate with a tiny or
+//! non-finite area (below [`TINY_AREA`]) is redone with the general path's centroid.
+//!
+//! **The direct path.** With every input sparse and the closed-form output, a table by the
+//! combination of the inputs' cells ([`Direct`]) names the rules that can fire there, their
+//! consequents and the overlapping pairs among them; a row then evaluates at most three
+//! memberships per input (the general path's bits), those rules, and the closed-form centroid
+//! over those consequents only.
+//!
+//! Here: the tables (built with the engine); `row`: the row paths that
+//! [`super::Engine::infer_unchecked`] dispatches to (the direct path's entry, the small-scratch
+//! path); `block`: the direct path over a block of rows, eight lanes at a time
+//! ([`super::Engine::infer_block`]; the row path's bits).
 
 mod block;
 mod row;
@@ -415,8 +426,6 @@ impl FastOutput {
         })
     }
 
-    /// [`FastOutput::centroid`] for the terms `outs` with clip levels `h` (slot by slot) and
-    /// the overlapping pairs `pairs` among them (slots and pair index).
     /// The centroid `moment / area` within the output range; `None` when the area is too
     /// small to trust or either sum is not finite.
     #[inline(always)]
@@ -428,6 +437,8 @@ impl FastOutput {
         }
     }
 
+    /// [`FastOutput::centroid`] for the terms `outs` with clip levels `h` (slot by slot) and
+    /// the overlapping pairs `pairs` among them (slots and pair index).
     #[inline(always)]
     fn centroid_sparse(&self, outs: &[u16], h: &[f64], pairs: &[(u8, u8, u16)]) -> Option<f64> {
         let (mut area, mut moment) = (0.0f64, 0.0f64);
@@ -590,7 +601,7 @@ impl Direct {
     }
 
     /// The centroid, or `None` if nothing fired or the area is too small (the caller then
-    /// takes the general path). `inputs` clamped by the caller? No: clamped here to `ranges`.
+    /// takes another path). `inputs` are clamped here to `ranges`.
     #[inline(always)]
     pub(super) fn infer(
         &self,

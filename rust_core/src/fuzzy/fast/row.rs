@@ -6,8 +6,11 @@
 use super::NONE;
 use crate::fuzzy::{centroid, membership, Engine, Inference};
 
-/// Engines with at most this many output terms and input terms take the small-scratch path
-/// (same arithmetic, so the same bits as the general one; see `Engine::infer_unchecked`).
+/// Engines with at most this many output terms and input terms take the small-scratch path:
+/// up to the clip levels the general path's arithmetic, so its bits; the centroid is then the
+/// closed form where the output has the structure (`FastOutput`: not the same bits, within
+/// 1e-12 of the output range), else the general path's, on scratch sized by these (the same
+/// bits). See `Engine::infer_unchecked`.
 const SMALL_OUT: usize = 8;
 const SMALL_IN: usize = 32;
 const SMALL_BREAKS: usize = 4 * SMALL_OUT + 2;
@@ -41,7 +44,11 @@ impl Engine {
         c.out_points.len() <= SMALL_OUT && c.in_points.len() <= SMALL_IN
     }
 
-    /// The fast path of [`Engine::infer_unchecked`] (see there).
+    /// The small-scratch path of [`Engine::infer_unchecked`] (see there): sparse memberships,
+    /// only the rules that can fire, then with `CLOSED` the closed-form centroid where the
+    /// output has it (falling back to the general path's centroid when that gives `None`),
+    /// without `CLOSED` the general path's centroid, so the general path's bits
+    /// ([`Engine::infer_same_bits`]). Only for engines where `is_small` holds.
     #[inline]
     pub(in crate::fuzzy) fn infer_small<const CLOSED: bool>(&self, inputs: &[f64]) -> Inference {
         let c = &self.compiled;
