@@ -20,6 +20,8 @@
 //! Absent `aggregation`, `defuzzifier`, `conjunction` and `implication` mean the only ones we
 //! implement (Maximum, Centroid, Minimum, Minimum). Anything else is rejected with its line.
 //! The Centroid resolution is accepted and ignored: our centroid is exact.
+//!
+//! The rule grammar (`rule:` lines here, and the rule texts of [`Engine::new`]) is in `rule`.
 
 mod rule;
 
