@@ -54,7 +54,7 @@ class Params:
     trailer_length: float = 8.0
 
 
-def _params(params: Params | Mapping[str, float] | None) -> Params:
+def as_params(params: Params | Mapping[str, float] | None) -> Params:
     if params is None:
         return Params()
     if isinstance(params, Params):
@@ -107,7 +107,7 @@ def parse_start(start: Any, *, name: str = "start") -> StartBox:
     keys taking the ``"random"`` box's interval. Raises ``TypeError`` or ``ValueError`` naming
     the problem (the core checks the box against the workspace)."""
     if isinstance(start, str):
-        _choice(name, start, tuple(START_BOXES))
+        choice(name, start, tuple(START_BOXES))
         return START_BOXES[start]
     if not isinstance(start, Mapping):
         raise TypeError(
@@ -190,7 +190,7 @@ def parse_steer_rate(steer_rate: Any) -> float | None:
     return v
 
 
-def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:
+def choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise ValueError(f"unknown {name} {value!r}: allowed {', '.join(map(repr, allowed))}")
     return value
@@ -213,9 +213,9 @@ def make_config(
     """Validates the task arguments and builds the core's configuration
     (``max_episode_steps=None``: the default limit, 1000; the options as
     ``TruckTrailerEnv`` takes them)."""
-    _choice("dynamics", dynamics, DYNAMICS)
-    _choice("tolerance", tolerance, tuple(TOLERANCES))
-    p = _params(params)
+    choice("dynamics", dynamics, DYNAMICS)
+    choice("tolerance", tolerance, tuple(TOLERANCES))
+    p = as_params(params)
     tx, ta = TOLERANCES[tolerance]
     tx = tx if tol_x is None else _number("tol_x", tol_x)
     ta = ta if tol_alpha is None else _number("tol_alpha", tol_alpha)
@@ -269,7 +269,7 @@ def task_kwargs(
     form: ``params`` as a dict, ``flc_c`` as FLL text (or None), ``start`` as its name or a
     dict of pairs, ``randomize`` as a dict of pairs (or None), ``obs_noise`` as 4 sigmas (or
     None), ``steer_rate`` as a float (or None)."""
-    _choice("action_mode", action_mode, ACTION_MODES)
+    choice("action_mode", action_mode, ACTION_MODES)
     if flc_c is not None:
         from truck_env.fuzzy import as_controller
 
@@ -277,7 +277,7 @@ def task_kwargs(
     return dict(
         action_mode=action_mode,
         dynamics=dynamics,
-        params=asdict(_params(params)),
+        params=asdict(as_params(params)),
         tolerance=tolerance,
         tol_x=tol_x,
         tol_alpha=tol_alpha,

@@ -16,8 +16,8 @@ from truck_env.config import (
     DEFAULT_MAX_EPISODE_STEPS,
     OBS_BOUND,
     Params,
-    _choice,
     as_action,
+    choice,
     config_from,
     info_params,
     parse_start,
@@ -201,7 +201,7 @@ class TruckTrailerEnv(gym.Env):
         steer_rate: float | None = None,
     ):
         if render_mode is not None:
-            _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
+            choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
         self._spec = None
         self._kwargs = task_kwargs(
             action_mode=action_mode,

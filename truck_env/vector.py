@@ -26,7 +26,7 @@ from truck_env.config import (
     OBS_BOUND,
     OUTCOMES,
     Params,
-    _choice,
+    choice,
     config_from,
     parse_start,
     parse_state,
@@ -386,7 +386,7 @@ class TruckTrailerVectorEnv(VectorEnv):
         self._spec = None
         autoreset = _autoreset_mode(autoreset_mode)
         if render_mode is not None:
-            _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
+            choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
         self._c = Core(
             num_envs, autoreset, action_mode, dynamics, params, tolerance, tol_x, tol_alpha,
             max_episode_steps, y_max, flc_c, start, randomize, obs_noise, steer_rate,

@@ -32,7 +32,7 @@ import numpy as np
 from truck_env.evaluation.files import atomic_write
 from truck_env.evaluation.plots import OUTCOME_COLOURS, outcome_map_figure, trajectory_figure
 from truck_env.evaluation.policy import Policy
-from truck_env.evaluation.report import _HEAD, _header, _rows, machine
+from truck_env.evaluation.report import TABLE_HEAD, machine, report_header, table_rows
 from truck_env.evaluation.runner import run_episodes
 from truck_env.evaluation.stats import OUTCOMES
 
@@ -144,7 +144,7 @@ def render_html(
     no_paths = sorted({rows[i]["name"] for i, w in wanted.items() if (i, w[0]) not in paths})
 
     summary = []
-    for r, cells in zip(rows, _rows(report), strict=True):
+    for r, cells in zip(rows, table_rows(report), strict=True):
         m = r["metrics"]
         lo, hi = m["success_ci95"]
         summary.append({"cells": cells, "rate": m["success_rate"], "lo": lo, "hi": hi})
@@ -198,8 +198,8 @@ def render_html(
     )
     return env.get_template("report.html.j2").render(
         report=report,
-        header=_header(report),
-        head=_HEAD,
+        header=report_header(report),
+        head=TABLE_HEAD,
         summary=summary,
         comparisons=report["comparisons"],
         maps=maps,

@@ -14,7 +14,7 @@ import numpy as np
 
 from truck_env.env import TruckTrailerEnv
 from truck_env.evaluation.policy import Policy
-from truck_env.evaluation.runner import _actions
+from truck_env.evaluation.runner import policy_actions
 from truck_env.evaluation.stats import OUTCOMES
 
 OUTCOME_COLOURS = {
@@ -246,7 +246,7 @@ def record_videos(
                                       name_prefix=prefix, disable_logger=True)  # fmt: skip
                 obs, _ = env.reset(options={"state": tuple(float(v) for v in case)})
                 while True:
-                    action = _actions(p, obs[None, :])[0]
+                    action = policy_actions(p, obs[None, :])[0]
                     obs, _, term, trunc, _ = env.step(action)
                     if term or trunc:
                         break

@@ -33,13 +33,13 @@ def _pm(m: float | None, s: float | None) -> str:
     return "-" if m is None else f"{m:.2f}±{s:.2f}"
 
 
-_HEAD = (
+TABLE_HEAD = (
     "policy", "dynamics", "success", "95% CI", "docked", "missed", "jackknifed", "oob",
     "truncated", "|x| final", "|alpha| final", "steps", "path ratio", "dock err",
 )  # fmt: skip
 
 
-def _rows(report: dict[str, Any]) -> list[list[str]]:
+def table_rows(report: dict[str, Any]) -> list[list[str]]:
     rows = []
     for r in report["policies"]:
         m = r["metrics"]
@@ -70,7 +70,7 @@ def _comparison_lines(report: dict[str, Any]) -> list[str]:
     return lines
 
 
-def _header(report: dict[str, Any]) -> str:
+def report_header(report: dict[str, Any]) -> str:
     s, cfg = report["suite"], report["config"]
     return (
         f"suite {s['name']} ({s['version']}, {s['n']} cases"
@@ -82,8 +82,8 @@ def _header(report: dict[str, Any]) -> str:
 
 def format_table(report: dict[str, Any]) -> str:
     """The report as a plain-text table for a terminal."""
-    rows = [list(_HEAD)] + _rows(report)
-    widths = [max(len(r[i]) for r in rows) for i in range(len(_HEAD))]
+    rows = [list(TABLE_HEAD)] + table_rows(report)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(TABLE_HEAD))]
     left = {0, 1}
 
     def fmt(r):
@@ -92,7 +92,7 @@ def format_table(report: dict[str, Any]) -> str:
             for i, (v, w) in enumerate(zip(r, widths, strict=True))
         ).rstrip()
 
-    out = [_header(report), "", fmt(rows[0]), "  ".join("-" * w for w in widths)]
+    out = [report_header(report), "", fmt(rows[0]), "  ".join("-" * w for w in widths)]
     out += [fmt(r) for r in rows[1:]]
     if report["suite"]["n"] <= 10:
         out += ["", "cases (x, y, alpha, beta): " + "; ".join(
@@ -111,10 +111,10 @@ def format_table(report: dict[str, Any]) -> str:
 
 def format_markdown(report: dict[str, Any]) -> str:
     """The report as GitHub-flavoured Markdown (for a CI job summary)."""
-    out = [f"## truck-env eval: {report['suite']['name']}", "", _header(report), ""]
-    out.append("| " + " | ".join(_HEAD) + " |")
-    out.append("|" + "|".join("---" if i < 2 else "---:" for i in range(len(_HEAD))) + "|")
-    out += ["| " + " | ".join(r) + " |" for r in _rows(report)]
+    out = [f"## truck-env eval: {report['suite']['name']}", "", report_header(report), ""]
+    out.append("| " + " | ".join(TABLE_HEAD) + " |")
+    out.append("|" + "|".join("---" if i < 2 else "---:" for i in range(len(TABLE_HEAD))) + "|")
+    out += ["| " + " | ".join(r) + " |" for r in table_rows(report)]
     comp = _comparison_lines(report)
     if comp:
         out += ["", *[f"- {c}" for c in comp]]

@@ -83,7 +83,7 @@ from truck_env import _core
 from truck_env._core import __version__
 from truck_env.config import (
     OUTCOMES,
-    _params,
+    as_params,
     config_from,
     make_config,
     parse_obs_noise,
@@ -105,7 +105,7 @@ _CODE = {name: code for code, name in enumerate(OUTCOMES)}
 BACKENDS = ("auto", "fused", "vector", "single")
 
 
-def _actions(policy: Policy, obs: np.ndarray) -> np.ndarray:
+def policy_actions(policy: Policy, obs: np.ndarray) -> np.ndarray:
     m = len(obs)
     try:
         a = np.asarray(policy.act(obs), dtype=np.float64)
@@ -232,7 +232,7 @@ def _run_vector(policy, cases, kw, record_paths, bar, seeds):
         # Only running episodes are asked for actions; ended ones (autoreset by the vector
         # env, their steps discarded) get 0.
         actions = np.zeros((n, 1), dtype=np.float64)
-        actions[live] = _actions(policy, obs[live])
+        actions[live] = policy_actions(policy, obs[live])
         obs, _, term, trunc, inf = env.step(actions)
         nx, ny = inf["x"], inf["y"]
         dx, dy = nx - x, ny - y  # sqrt(dx^2 + dy^2), as every runner: the same bits
@@ -288,7 +288,7 @@ def _run_single(policy, cases, kw, record_paths, bar, seeds):
     alive = list(range(len(cases)))
     obs = np.array(obs_list, dtype=np.float32).reshape(-1, 4)
     while alive:
-        acts = _actions(policy, obs[alive])
+        acts = policy_actions(policy, obs[alive])
         still = []
         for j, i in enumerate(alive):
             o, _, term, trunc, info = envs[i].step(acts[j])
@@ -355,7 +355,7 @@ def evaluate(
         )
     perturb: dict[str, Any] = {}
     if params is not None:
-        perturb["params"] = asdict(_params(params))
+        perturb["params"] = asdict(as_params(params))
     if parse_obs_noise(obs_noise) is not None:
         perturb["obs_noise"] = list(parse_obs_noise(obs_noise))
         perturb["noise_seed"] = int(noise_seed)

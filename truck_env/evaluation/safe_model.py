@@ -37,7 +37,7 @@ import numpy as np
 from truck_env.config import ACTION_MODES
 from truck_env.env import TruckTrailerEnv
 from truck_env.evaluation.files import atomic_write
-from truck_env.evaluation.policy import Policy, load_sb3_model, one_torch_thread
+from truck_env.evaluation.models import Policy, load_sb3_model, one_torch_thread
 
 FORMAT = "truck-env/safe-model/1"
 SAFE_ALGOS = ("PPO", "A2C", "SAC", "TD3", "DDPG")

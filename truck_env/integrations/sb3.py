@@ -25,7 +25,7 @@ from truck_env.config import (
     OBS_BOUND,
     OUTCOMES,
     Params,
-    _choice,
+    choice,
     info_params,
     parse_start,
     parse_state,
@@ -146,7 +146,7 @@ class TruckTrailerVecEnv(VecEnv):
         steer_rate: float | None = None,
     ):
         if render_mode is not None:
-            _choice("render_mode", render_mode, ("rgb_array",))
+            choice("render_mode", render_mode, ("rgb_array",))
         self._c = Core(
             num_envs, AutoresetMode.SAME_STEP, action_mode, dynamics, params, tolerance,
             tol_x, tol_alpha, max_episode_steps, y_max, flc_c, start, randomize, obs_noise,

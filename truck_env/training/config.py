@@ -1,14 +1,18 @@
 """Training configs: the TOML schemas of Stable-Baselines3 and RLlib runs (strict: unknown
-keys are errors naming the file and the key), ``read_toml``, and the ``[eval]`` table's suite
+keys are errors naming the file and the key) with DAgger's ``[hyperparams]``
+(``dagger_hyperparams``, the budget's check), ``read_toml``, and the ``[eval]`` table's suite
 and ``evaluate`` arguments. Ray-free and torch-free, so any config can be checked anywhere.
 """
 
 from __future__ import annotations
 
+import copy
 import os
 import tomllib
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from truck_env.config import parse_start
 from truck_env.evaluation.suites import SUITES, make_suite
@@ -152,8 +156,6 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     if "init" in cfg:
         cfg["init"] = check_init(cfg["init"], p, algo)
     if algo == "DAgger":
-        from truck_env.training.distill import check_budget, dagger_hyperparams
-
         if cfg["env"].get("action_mode", "setpoint") not in ("steer", "setpoint"):
             raise ValueError(f"{p}: DAgger distils the planner: [env] action_mode 'steer' or "
                              f"'setpoint', got {cfg['env']['action_mode']!r}")  # fmt: skip
@@ -198,6 +200,100 @@ def check_start_mix(env: dict[str, Any], p: str, algo: str) -> tuple[list[dict[s
         raise ValueError(f"{p}: [env] start_mix takes {taken} sub-envs, "
                          f"num_envs must leave start at least one")  # fmt: skip
     return list(items), left
+
+
+# DAgger's [hyperparams] (``training.distill``), checked by ``load_config``.
+
+#: DAgger's hyperparameters and their defaults.
+DAGGER_DEFAULTS: dict[str, Any] = {
+    "iterations": 4,  # behaviour cloning, then 3 DAgger iterations
+    "bc_timesteps": 256_000,
+    "dagger_timesteps": 64_000,  # per DAgger iteration
+    "random_fraction": 0.25,  # of num_envs, from the default start box
+    "label_frac": 0.125,  # rows the planner labels per student step
+    "fit_steps": 3000,  # Adam steps per refit
+    "batch_size": 512,
+    "dagger_weight": 0.5,  # the share of each minibatch drawn from the DAgger pairs
+    "learning_rate": 1e-3,  # decays linearly to a tenth within each refit
+    "log_std": -3.0,
+    "planner_budget": 20000,  # the planner's CEM rollouts per search
+    "coach": False,  # DAgger labels: the docking law nearest the student's action
+    "coach_margin": 0.0,  # coached laws must dock with at least this margin
+    "policy_kwargs": {"net_arch": [64, 64]},
+    "finetune_timesteps": 0,  # PPO after DAgger (0: none)
+    "finetune_envs": 16,
+    "finetune_log_std": -2.5,
+    "finetune": {
+        "n_steps": 256,
+        "batch_size": 1024,
+        "n_epochs": 10,
+        "gamma": 0.995,
+        "gae_lambda": 0.95,
+        "clip_range": 0.1,
+        "learning_rate": "lin_1e-4",
+    },
+}
+#: The budget's parts, in env steps.
+DAGGER_BUDGET = ("bc_timesteps", "dagger_timesteps", "finetune_timesteps")
+
+
+def dagger_hyperparams(hp: dict[str, Any], where: str = "config") -> dict[str, Any]:
+    """``[hyperparams]`` of a DAgger config with the defaults filled in; unknown keys and bad
+    values are ``ValueError`` naming the key."""
+    unknown = set(hp) - set(DAGGER_DEFAULTS)
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown DAgger [hyperparams] {sorted(unknown)}: "
+            f"allowed {sorted(DAGGER_DEFAULTS)}"
+        )
+    if not isinstance(hp.get("finetune", {}), dict):
+        raise ValueError(f"{where}: [hyperparams] finetune must be a table of PPO arguments")
+    out = copy.deepcopy(DAGGER_DEFAULTS)
+    ft = {**out["finetune"], **copy.deepcopy(hp.get("finetune", {}))}
+    out.update(copy.deepcopy(hp))
+    out["finetune"] = ft
+    ints = ("iterations", "fit_steps", "batch_size", "planner_budget", "bc_timesteps",
+            "finetune_envs")  # fmt: skip
+    for k in ints:
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{where}: [hyperparams] {k} must be an integer >= 1, got {v!r}")
+    for k in ("dagger_timesteps", "finetune_timesteps"):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"{where}: [hyperparams] {k} must be an integer >= 0, got {v!r}")
+    for k in ("random_fraction", "label_frac", "dagger_weight", "coach_margin"):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= v <= 1.0:
+            raise ValueError(f"{where}: [hyperparams] {k} must be a number in [0, 1], got {v!r}")
+    for k in ("learning_rate", "log_std", "finetune_log_std"):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            raise ValueError(f"{where}: [hyperparams] {k} must be a finite number, got {v!r}")
+    if not isinstance(out["coach"], bool):
+        v = out["coach"]
+        raise ValueError(f"{where}: [hyperparams] coach must be true or false, got {v!r}")
+    if out["learning_rate"] <= 0:
+        raise ValueError(f"{where}: [hyperparams] learning_rate must be > 0")
+    if not isinstance(out["policy_kwargs"], dict):
+        raise ValueError(f"{where}: [hyperparams] policy_kwargs must be a table")
+    return out
+
+
+def budget_of(hp: dict[str, Any]) -> int:
+    """The env steps a run takes: behaviour cloning, the DAgger iterations, the fine-tune."""
+    dagger = (hp["iterations"] - 1) * hp["dagger_timesteps"]
+    return hp["bc_timesteps"] + dagger + hp["finetune_timesteps"]
+
+
+def check_budget(total: int, hp: dict[str, Any], where: str = "config") -> None:
+    """``total_timesteps`` must be the sum of the parts (so the table's budget column is
+    what a run takes)."""
+    if total != budget_of(hp):
+        raise ValueError(
+            f"{where}: total_timesteps = {total} but bc_timesteps + (iterations - 1) x "
+            f"dagger_timesteps + finetune_timesteps = {budget_of(hp)}"
+        )
 
 
 RLLIB_KEYS = {

@@ -40,96 +40,9 @@ from typing import Any
 
 import numpy as np
 
-#: DAgger's hyperparameters and their defaults.
-DEFAULTS: dict[str, Any] = {
-    "iterations": 4,  # behaviour cloning, then 3 DAgger iterations
-    "bc_timesteps": 256_000,
-    "dagger_timesteps": 64_000,  # per DAgger iteration
-    "random_fraction": 0.25,  # of num_envs, from the default start box
-    "label_frac": 0.125,  # rows the planner labels per student step
-    "fit_steps": 3000,  # Adam steps per refit
-    "batch_size": 512,
-    "dagger_weight": 0.5,  # the share of each minibatch drawn from the DAgger pairs
-    "learning_rate": 1e-3,  # decays linearly to a tenth within each refit
-    "log_std": -3.0,
-    "planner_budget": 20000,  # the planner's CEM rollouts per search
-    "coach": False,  # DAgger labels: the docking law nearest the student's action
-    "coach_margin": 0.0,  # coached laws must dock with at least this margin
-    "policy_kwargs": {"net_arch": [64, 64]},
-    "finetune_timesteps": 0,  # PPO after DAgger (0: none)
-    "finetune_envs": 16,
-    "finetune_log_std": -2.5,
-    "finetune": {
-        "n_steps": 256,
-        "batch_size": 1024,
-        "n_epochs": 10,
-        "gamma": 0.995,
-        "gae_lambda": 0.95,
-        "clip_range": 0.1,
-        "learning_rate": "lin_1e-4",
-    },
-}
-#: The budget's parts, in env steps.
-BUDGET = ("bc_timesteps", "dagger_timesteps", "finetune_timesteps")
+from truck_env.training.config import budget_of, check_budget, dagger_hyperparams
+
 SEED_BASE = 1_000_000
-
-
-def dagger_hyperparams(hp: dict[str, Any], where: str = "config") -> dict[str, Any]:
-    """``[hyperparams]`` of a DAgger config with the defaults filled in; unknown keys and bad
-    values are ``ValueError`` naming the key."""
-    unknown = set(hp) - set(DEFAULTS)
-    if unknown:
-        raise ValueError(
-            f"{where}: unknown DAgger [hyperparams] {sorted(unknown)}: allowed {sorted(DEFAULTS)}"
-        )
-    if not isinstance(hp.get("finetune", {}), dict):
-        raise ValueError(f"{where}: [hyperparams] finetune must be a table of PPO arguments")
-    out = copy.deepcopy(DEFAULTS)
-    ft = {**out["finetune"], **copy.deepcopy(hp.get("finetune", {}))}
-    out.update(copy.deepcopy(hp))
-    out["finetune"] = ft
-    ints = ("iterations", "fit_steps", "batch_size", "planner_budget", "bc_timesteps",
-            "finetune_envs")  # fmt: skip
-    for k in ints:
-        v = out[k]
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ValueError(f"{where}: [hyperparams] {k} must be an integer >= 1, got {v!r}")
-    for k in ("dagger_timesteps", "finetune_timesteps"):
-        v = out[k]
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            raise ValueError(f"{where}: [hyperparams] {k} must be an integer >= 0, got {v!r}")
-    for k in ("random_fraction", "label_frac", "dagger_weight", "coach_margin"):
-        v = out[k]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= v <= 1.0:
-            raise ValueError(f"{where}: [hyperparams] {k} must be a number in [0, 1], got {v!r}")
-    for k in ("learning_rate", "log_std", "finetune_log_std"):
-        v = out[k]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
-            raise ValueError(f"{where}: [hyperparams] {k} must be a finite number, got {v!r}")
-    if not isinstance(out["coach"], bool):
-        v = out["coach"]
-        raise ValueError(f"{where}: [hyperparams] coach must be true or false, got {v!r}")
-    if out["learning_rate"] <= 0:
-        raise ValueError(f"{where}: [hyperparams] learning_rate must be > 0")
-    if not isinstance(out["policy_kwargs"], dict):
-        raise ValueError(f"{where}: [hyperparams] policy_kwargs must be a table")
-    return out
-
-
-def budget_of(hp: dict[str, Any]) -> int:
-    """The env steps a run takes: behaviour cloning, the DAgger iterations, the fine-tune."""
-    dagger = (hp["iterations"] - 1) * hp["dagger_timesteps"]
-    return hp["bc_timesteps"] + dagger + hp["finetune_timesteps"]
-
-
-def check_budget(total: int, hp: dict[str, Any], where: str = "config") -> None:
-    """``total_timesteps`` must be the sum of the parts (so the table's budget column is
-    what a run takes)."""
-    if total != budget_of(hp):
-        raise ValueError(
-            f"{where}: total_timesteps = {total} but bc_timesteps + (iterations - 1) x "
-            f"dagger_timesteps + finetune_timesteps = {budget_of(hp)}"
-        )
 
 
 def _scaled(hp: dict[str, Any], total: int) -> dict[str, Any]:
@@ -301,7 +214,9 @@ def _finetune(model, env_cfg, hp, seed, run_dir, suite_eval, ev, best, t0, rows,
     import torch
     from stable_baselines3 import PPO
 
-    from truck_env.training.sb3 import _callback, algo_kwargs, make_vec_env
+    from truck_env.training.callbacks import eval_callback
+    from truck_env.training.env_util import make_vec_env
+    from truck_env.training.hyperparams import algo_kwargs
 
     ppo_kw, _ = algo_kwargs(copy.deepcopy(hp["finetune"]))
     n = hp["finetune_envs"]
@@ -313,7 +228,7 @@ def _finetune(model, env_cfg, hp, seed, run_dir, suite_eval, ev, best, t0, rows,
     with torch.no_grad():
         ft.policy.log_std.fill_(hp["finetune_log_std"])
     every = int(ev.get("every", 0))
-    cb, evalcb = _callback(run_dir, suite_eval, every, n, t0)
+    cb, evalcb = eval_callback(run_dir, suite_eval, every, n, t0)
     evalcb.best = best
     ft.learn(total_timesteps=hp["finetune_timesteps"], callback=cb)
     venv.close()
@@ -339,7 +254,7 @@ def train_dagger(
 
     from truck_env.integrations.sb3 import TruckTrailerVecEnv
     from truck_env.policies import PlannerPolicy
-    from truck_env.training.sb3 import SuiteEval, write_rows, write_summary
+    from truck_env.training.callbacks import SuiteEval, write_rows, write_summary
 
     seed = int(config["seed"] if seed is None else seed)
     run_dir = Path(out or f"runs/{config['name']}-s{seed}")
