@@ -8,9 +8,10 @@ The numbers the Rust core also knows (its defaults, limits and names) are read f
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -196,118 +197,169 @@ def choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:
     return value
 
 
-def make_config(
-    *,
-    dynamics: str = "paper",
-    params: Params | Mapping[str, float] | None = None,
-    tolerance: str = "standard",
-    tol_x: float | None = None,
-    tol_alpha: float | None = None,
-    max_episode_steps: int | None = None,
-    y_max: float = 300.0,
-    start: Any = "random",
-    randomize: Any = None,
-    obs_noise: Any = None,
-    steer_rate: Any = None,
-) -> _core.TaskConfig:
-    """Validates the task arguments and builds the core's configuration
-    (``max_episode_steps=None``: the default limit, 1000; the options as
-    ``TruckTrailerEnv`` takes them)."""
-    choice("dynamics", dynamics, DYNAMICS)
-    choice("tolerance", tolerance, tuple(TOLERANCES))
-    p = as_params(params)
-    tx, ta = TOLERANCES[tolerance]
-    tx = tx if tol_x is None else _number("tol_x", tol_x)
-    ta = ta if tol_alpha is None else _number("tol_alpha", tol_alpha)
-    if max_episode_steps is None:
-        max_episode_steps = DEFAULT_MAX_EPISODE_STEPS
-    if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int | np.integer):
-        raise TypeError(
-            f"max_episode_steps must be an integer, got {type(max_episode_steps).__name__}"
-        )
-    sx, sy, sa, sb = parse_start(start)
-    rnd = parse_randomize(randomize) or {}
-    noise = parse_obs_noise(obs_noise) or (0.0, 0.0, 0.0, 0.0)
-    return _core.TaskConfig(
-        reset_x=sx,
-        reset_y=sy,
-        reset_alpha=sa,
-        reset_beta=sb,
-        randomize_v=rnd.get("v"),
-        randomize_cab_length=rnd.get("cab_length"),
-        randomize_trailer_length=rnd.get("trailer_length"),
-        obs_noise=noise,
-        steer_rate=parse_steer_rate(steer_rate),
-        dynamics=dynamics,
-        v=_number("params.v", p.v),
-        cab_length=_number("params.cab_length", p.cab_length),
-        trailer_length=_number("params.trailer_length", p.trailer_length),
-        tol_x=tx,
-        tol_alpha=ta,
-        max_episode_steps=int(max_episode_steps),
-        y_max=_number("y_max", y_max),
-    )
+def _start_option(start: Any) -> tuple[Any, dict[str, Any]]:
+    box = parse_start(start)
+    kept = start if isinstance(start, str) else dict(zip(STATE_NAMES, box, strict=True))
+    return kept, dict(zip(("reset_x", "reset_y", "reset_alpha", "reset_beta"), box, strict=True))
 
 
-def task_kwargs(
-    *,
-    action_mode: str,
-    dynamics: str,
-    params: Params | Mapping[str, float] | None,
-    tolerance: str,
-    tol_x: float | None,
-    tol_alpha: float | None,
-    max_episode_steps: int | None,
-    y_max: float,
-    flc_c: Any,
-    start: Any = "random",
-    randomize: Any = None,
-    obs_noise: Any = None,
-    steer_rate: Any = None,
-) -> dict[str, Any]:
-    """The task arguments shared by the single and vector envs, checked and in a picklable
-    form: ``params`` as a dict, ``flc_c`` as FLL text (or None), ``start`` as its name or a
-    dict of pairs, ``randomize`` as a dict of pairs (or None), ``obs_noise`` as 4 sigmas (or
-    None), ``steer_rate`` as a float (or None)."""
-    choice("action_mode", action_mode, ACTION_MODES)
-    if flc_c is not None:
-        from truck_env.fuzzy import as_controller
-
-        flc_c = as_controller(flc_c, "flc_c").to_fll()
-    return dict(
-        action_mode=action_mode,
-        dynamics=dynamics,
-        params=asdict(as_params(params)),
-        tolerance=tolerance,
-        tol_x=tol_x,
-        tol_alpha=tol_alpha,
-        max_episode_steps=max_episode_steps,
-        y_max=y_max,
-        flc_c=flc_c,
-        start=start
-        if isinstance(start, str)
-        else dict(zip(STATE_NAMES, parse_start(start), strict=True)),
-        randomize=parse_randomize(randomize),
-        obs_noise=parse_obs_noise(obs_noise),
-        steer_rate=parse_steer_rate(steer_rate),
-    )
+def _randomize_option(randomize: Any) -> tuple[Any, dict[str, Any]]:
+    ranges = parse_randomize(randomize)
+    return ranges, {f"randomize_{k}": (ranges or {}).get(k) for k in RANDOMIZABLE}
 
 
-def config_from(kwargs: dict[str, Any]) -> _core.TaskConfig:
-    """The core configuration for ``task_kwargs`` output."""
-    return make_config(
-        dynamics=kwargs["dynamics"],
-        params=kwargs["params"],
-        tolerance=kwargs["tolerance"],
-        tol_x=kwargs["tol_x"],
-        tol_alpha=kwargs["tol_alpha"],
-        max_episode_steps=kwargs["max_episode_steps"],
-        y_max=kwargs["y_max"],
-        start=kwargs.get("start", "random"),
-        randomize=kwargs.get("randomize"),
-        obs_noise=kwargs.get("obs_noise"),
-        steer_rate=kwargs.get("steer_rate"),
-    )
+def _obs_noise_option(obs_noise: Any) -> tuple[Any, dict[str, Any]]:
+    sigmas = parse_obs_noise(obs_noise)
+    return sigmas, {"obs_noise": sigmas or (0.0, 0.0, 0.0, 0.0)}
+
+
+def _steer_rate_option(steer_rate: Any) -> tuple[Any, dict[str, Any]]:
+    rate = parse_steer_rate(steer_rate)
+    return rate, {"steer_rate": rate}
+
+
+#: The env options whose Python forms are not the core's (``TruckTrailerEnv``'s docstring):
+#: name -> the option's value as a ``TaskSpec`` keeps it (picklable) and its ``_core.TaskConfig``
+#: keywords. Any other keyword of ``_core.TaskConfig`` but ``_NOT_OPTIONS`` is an option too,
+#: kept and passed to the core as it is (the core validates it): a new option needs no code here.
+OPTION_FORMS = {
+    "start": _start_option,
+    "randomize": _randomize_option,
+    "obs_noise": _obs_noise_option,
+    "steer_rate": _steer_rate_option,
+}
+#: The core's keywords that ``TaskSpec``'s fields and ``OPTION_FORMS`` set, and the rig's fixed
+#: limits (``x_limit``, ``jackknife``): not options.
+_NOT_OPTIONS = frozenset(
+    {
+        "dynamics", "v", "cab_length", "trailer_length", "tol_x", "tol_alpha",
+        "max_episode_steps", "y_max", "x_limit", "jackknife", "reset_x", "reset_y",
+        "reset_alpha", "reset_beta", "randomize_v", "randomize_cab_length",
+        "randomize_trailer_length",
+    }
+)  # fmt: skip
+#: Every env option's name: ``OPTION_FORMS``' and the core's other keywords.
+OPTIONS: tuple[str, ...] = (*OPTION_FORMS, *(
+    k for k in inspect.signature(_core.TaskConfig).parameters
+    if k not in _NOT_OPTIONS and k not in OPTION_FORMS
+))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """The task: every argument of ``TruckTrailerEnv`` but ``render_mode`` (its docstring is
+    the reference), parsed and validated once, when it is made; the envs, the SB3 adapter and
+    the evaluation runners take it as it is (``TruckTrailerEnv(task)``,
+    ``TruckTrailerVectorEnv(n, task)``, ``evaluate(policies, suite, task)``), and their keyword
+    arguments build one with ``TaskSpec.of``. Frozen and picklable; ``config`` is the core's
+    ``_core.TaskConfig`` of it.
+
+    ``options`` holds the env options that are set (``start``, ``randomize``, ``obs_noise``,
+    ``steer_rate`` and any other keyword ``_core.TaskConfig`` takes; ``OPTIONS`` names them),
+    each in the form it is kept in: ``start`` its name or a dict of ``(lo, hi)`` per state
+    name, ``randomize`` a dict of ``(lo, hi)``, ``obs_noise`` 4 sigmas, ``steer_rate`` a float;
+    options set to None (or no noise) are left out. ``flc_c`` is kept as FLL text, ``params``
+    as a ``Params`` (None: the default rig). Invalid values raise ``ValueError`` (``TypeError``
+    for a wrong type) naming the field and its allowed range."""
+
+    action_mode: str = "steer"
+    dynamics: str = "paper"
+    params: Params | None = None
+    tolerance: str = "standard"
+    tol_x: float | None = None
+    tol_alpha: float | None = None
+    max_episode_steps: int | None = None
+    y_max: float = 300.0
+    flc_c: str | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, task: TaskSpec | None = None, /, **kwargs: Any) -> TaskSpec:
+        """The task of keyword arguments (``TruckTrailerEnv``'s, ``render_mode`` aside), or
+        ``task`` with those given replaced (options merged; ``task`` itself if none is)."""
+        if task is not None and not isinstance(task, TaskSpec):
+            raise TypeError(f"task must be a TaskSpec or None, got {type(task).__name__}")
+        if task is not None and not kwargs:
+            return task
+        named = {k: v for k, v in kwargs.items() if k in _FIELDS}
+        options = {k: v for k, v in kwargs.items() if k not in _FIELDS}
+        if task is not None:
+            named = {**{k: getattr(task, k) for k in _FIELDS}, **named}
+            options = {**task.options, **options}
+        return cls(**named, options=options)
+
+    def __post_init__(self) -> None:
+        choice("action_mode", self.action_mode, ACTION_MODES)
+        choice("dynamics", self.dynamics, DYNAMICS)
+        choice("tolerance", self.tolerance, tuple(TOLERANCES))
+        rig = as_params(self.params)
+        tol_x, tol_alpha = TOLERANCES[self.tolerance]
+        tol_x = tol_x if self.tol_x is None else _number("tol_x", self.tol_x)
+        tol_alpha = tol_alpha if self.tol_alpha is None else _number("tol_alpha", self.tol_alpha)
+        limit = self.max_episode_steps
+        if limit is None:
+            limit = DEFAULT_MAX_EPISODE_STEPS
+        if isinstance(limit, bool) or not isinstance(limit, int | np.integer):
+            raise TypeError(f"max_episode_steps must be an integer, got {type(limit).__name__}")
+        core = {
+            "dynamics": self.dynamics,
+            "v": _number("params.v", rig.v),
+            "cab_length": _number("params.cab_length", rig.cab_length),
+            "trailer_length": _number("params.trailer_length", rig.trailer_length),
+            "tol_x": tol_x,
+            "tol_alpha": tol_alpha,
+            "max_episode_steps": int(limit),
+            "y_max": _number("y_max", self.y_max),
+        }
+        if not isinstance(self.options, Mapping):
+            raise TypeError(f"options must be a mapping, got {type(self.options).__name__}")
+        options = {}
+        for name, value in self.options.items():
+            if name not in OPTIONS:
+                allowed = ", ".join(TASK_ARGUMENTS)
+                raise TypeError(f"unknown task argument {name!r}: allowed {allowed}")
+            form = OPTION_FORMS.get(name)
+            kept, keywords = form(value) if form else (value, {name: value})
+            if kept is not None:
+                options[name] = kept
+                core.update(keywords)
+        flc_c = self.flc_c
+        if flc_c is not None:
+            from truck_env.fuzzy import as_controller
+
+            flc_c = as_controller(flc_c, "flc_c").to_fll()
+        set_ = object.__setattr__
+        set_(self, "params", None if self.params is None else rig)
+        set_(self, "flc_c", flc_c)
+        set_(self, "options", options)
+        set_(self, "_core_kwargs", core)
+        set_(self, "config", _core.TaskConfig(**core))
+
+    def config_with_limit(self, max_episode_steps: int) -> _core.TaskConfig:
+        """``config`` with another step limit (a ``TimeLimit``'s, which the env adopts)."""
+        return _core.TaskConfig(**{**self._core_kwargs, "max_episode_steps": max_episode_steps})
+
+    @property
+    def rig(self) -> Params:
+        """``params``, the default rig if None."""
+        return Params() if self.params is None else self.params
+
+    # Pickled as its fields (the core's config is rebuilt from them).
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in (*_FIELDS, "options")}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state)
+
+
+_FIELDS = tuple(f.name for f in fields(TaskSpec) if f.name != "options")
+#: Every keyword argument of the task (``TaskSpec.of``'s): its fields, then the options.
+TASK_ARGUMENTS: tuple[str, ...] = (*_FIELDS, *OPTIONS)
+
+
+def make_config(**kwargs: Any) -> _core.TaskConfig:
+    """The core's configuration of the task of ``kwargs`` (``TaskSpec.of``'s)."""
+    return TaskSpec.of(**kwargs).config
 
 
 def reset_options(options: Any, allowed: tuple[str, ...] = ("state", "start")) -> dict[str, Any]:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -16,16 +15,15 @@ from truck_env.config import (
     DEFAULT_MAX_EPISODE_STEPS,
     OBS_BOUND,
     Params,
+    TaskSpec,
     as_action,
     choice,
-    config_from,
     info_params,
     parse_start,
     parse_state,
     reset_options,
     spec_with_limit,
     state_info,
-    task_kwargs,
 )
 
 
@@ -132,8 +130,14 @@ class TruckTrailerEnv(gym.Env):
     import gymnasium as gym
     import truck_env
     env = gym.make("truck_env/TruckTrailer-v0", action_mode="setpoint", dynamics="paper")
+    task = truck_env.TaskSpec.of(action_mode="setpoint", obs_noise=0.5)  # the same, as a value
+    env = truck_env.TruckTrailerEnv(task)
     ```
 
+    - ``task``: a ``truck_env.TaskSpec`` (``truck_env.config``), every argument below but
+      ``render_mode`` parsed and validated once, which ``env.task`` holds and the vector env,
+      the SB3 adapter and the evaluation runners take as it is; keyword arguments given with
+      it replace its values.
     - ``action_mode``: ``"steer"`` (default), ``"setpoint"``, ``"hitch"`` or ``"residual"``.
     - ``dynamics``: ``"paper"`` (equations 2 to 7 verbatim, default) or ``"kinematic"`` (beta is
       the true hitch angle: the trailer's own rotation is subtracted from it each step).
@@ -173,8 +177,10 @@ class TruckTrailerEnv(gym.Env):
       FLC_C), a ``truck_env.fuzzy.FuzzyController``, an FLL path or FLL text (one input, one
       output).
 
-    Invalid arguments raise ``ValueError`` (or ``TypeError`` for a wrong type) naming the
-    field and its allowed range.
+    The options (``start``, ``randomize``, ``obs_noise``, ``steer_rate``: ``TaskSpec.options``)
+    are the core's ``_core.TaskConfig`` keywords: any other keyword it takes is an option too,
+    passed to it as it is. Invalid arguments raise ``ValueError`` (or ``TypeError`` for a wrong
+    type or an unknown argument) naming the field and its allowed range.
 
     ## Version History
 
@@ -183,43 +189,13 @@ class TruckTrailerEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
-    def __init__(
-        self,
-        action_mode: str = "steer",
-        dynamics: str = "paper",
-        params: Params | Mapping[str, float] | None = None,
-        tolerance: str = "standard",
-        tol_x: float | None = None,
-        tol_alpha: float | None = None,
-        max_episode_steps: int | None = None,
-        y_max: float = 300.0,
-        render_mode: str | None = None,
-        flc_c: Any = None,
-        start: str | Mapping[str, Any] = "random",
-        randomize: Mapping[str, Any] | None = None,
-        obs_noise: Any = None,
-        steer_rate: float | None = None,
-    ):
+    def __init__(self, task: TaskSpec | None = None, render_mode: str | None = None, **kwargs: Any):
         if render_mode is not None:
             choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
         self._spec = None
-        self._kwargs = task_kwargs(
-            action_mode=action_mode,
-            dynamics=dynamics,
-            params=params,
-            tolerance=tolerance,
-            tol_x=tol_x,
-            tol_alpha=tol_alpha,
-            max_episode_steps=max_episode_steps,
-            y_max=y_max,
-            flc_c=flc_c,
-            start=start,
-            randomize=randomize,
-            obs_noise=obs_noise,
-            steer_rate=steer_rate,
-        )
-        self._kwargs["render_mode"] = render_mode
-        self.action_mode = action_mode
+        #: The task (``truck_env.config.TaskSpec``): ``task``, or the one ``kwargs`` make.
+        self.task = TaskSpec.of(task, **kwargs)
+        self.action_mode = self.task.action_mode
         self.render_mode = render_mode
         self._build()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -228,9 +204,9 @@ class TruckTrailerEnv(gym.Env):
         self._human = None
 
     def _build(self, limit: int | None = None) -> None:
-        k = self._kwargs
-        self.config = config_from(k if limit is None else dict(k, max_episode_steps=limit))
-        self._core = _core.Episode(self.config, k["action_mode"], k["flc_c"])
+        task = self.task
+        self.config = task.config if limit is None else task.config_with_limit(limit)
+        self._core = _core.Episode(self.config, task.action_mode, task.flc_c)
         self._core.set_record_path(self.render_mode is not None)
         self._randomized = self.config.randomized
 
@@ -238,7 +214,7 @@ class TruckTrailerEnv(gym.Env):
         """Adopts the step limit of the ``TimeLimit`` wrappers around this env (see the
         ``max_episode_steps`` argument), keeping the episode and the RNG as they are."""
         outer = _time_limit_around(self)
-        own = self._kwargs["max_episode_steps"]
+        own = self.task.max_episode_steps
         if outer is None:
             limit = DEFAULT_MAX_EPISODE_STEPS if own is None else own
         else:
@@ -250,7 +226,7 @@ class TruckTrailerEnv(gym.Env):
 
     @property
     def params(self) -> Params:
-        return Params(**self._kwargs["params"])
+        return self.task.rig
 
     @property
     def max_episode_steps(self) -> int:
@@ -328,10 +304,11 @@ class TruckTrailerEnv(gym.Env):
             self._human.close()
             self._human = None
 
-    # Pickling and deepcopy: the constructor's arguments, the RNGs and the core's snapshot.
+    # Pickling and deepcopy: the task, the render mode, the RNGs and the core's snapshot.
     def __getstate__(self):
         return {
-            "kwargs": dict(self._kwargs),
+            "task": self.task,
+            "render_mode": self.render_mode,
             "np_random": self._np_random,
             "np_random_seed": getattr(self, "_np_random_seed", None),
             "core_seeded": self._core_seeded,
@@ -341,8 +318,7 @@ class TruckTrailerEnv(gym.Env):
         }
 
     def __setstate__(self, state):
-        kwargs = state["kwargs"]
-        self.__init__(**kwargs)
+        self.__init__(state["task"], state["render_mode"])
         if state["max_episode_steps"] != self.config.max_episode_steps:
             self._build(state["max_episode_steps"])
         self._np_random = state["np_random"]

@@ -11,7 +11,7 @@ and, for large N, splits the work across threads. See ``docs/architecture.md``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -26,13 +26,12 @@ from truck_env.config import (
     OBS_BOUND,
     OUTCOMES,
     Params,
+    TaskSpec,
     choice,
-    config_from,
     parse_start,
     parse_state,
     reset_options,
     spec_with_limit,
-    task_kwargs,
 )
 
 __all__ = ["Core", "TruckTrailerVectorEnv", "core_seed", "core_seeds"]
@@ -91,50 +90,19 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 class Core:
     """Shared plumbing of both adapters: the core batch, its buffers and seeding."""
 
-    def __init__(
-        self,
-        num_envs: int,
-        autoreset: AutoresetMode,
-        action_mode: str,
-        dynamics: str,
-        params: Params | Mapping[str, float] | None,
-        tolerance: str,
-        tol_x: float | None,
-        tol_alpha: float | None,
-        max_episode_steps: int,
-        y_max: float,
-        flc_c: Any = None,
-        start: Any = "random",
-        randomize: Any = None,
-        obs_noise: Any = None,
-        steer_rate: Any = None,
-    ):
+    def __init__(self, num_envs: int, autoreset: AutoresetMode, task: TaskSpec):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
             raise TypeError(f"num_envs must be an integer, got {type(num_envs).__name__}")
         if num_envs < 1:
             raise ValueError(f"invalid num_envs = {num_envs}: allowed an integer >= 1")
         self.n = n = int(num_envs)
-        self.kwargs = task_kwargs(
-            action_mode=action_mode,
-            dynamics=dynamics,
-            params=params,
-            tolerance=tolerance,
-            tol_x=tol_x,
-            tol_alpha=tol_alpha,
-            max_episode_steps=max_episode_steps,
-            y_max=y_max,
-            flc_c=flc_c,
-            start=start,
-            randomize=randomize,
-            obs_noise=obs_noise,
-            steer_rate=steer_rate,
-        )
-        self.config = config_from(self.kwargs)
+        self.task = task
+        self.config = task.config
         #: ``randomize`` is on: infos carry each sub-env's rig (``params()``).
         self.randomized = self.config.randomized
         mode = "same_step" if autoreset == AutoresetMode.SAME_STEP else "next_step"
         self.same_step = autoreset == AutoresetMode.SAME_STEP
-        self.batch = _core.Batch(self.config, n, action_mode, mode, self.kwargs["flc_c"])
+        self.batch = _core.Batch(self.config, n, task.action_mode, mode, task.flc_c)
         self.seeded = False
         self.started = False
         self.all_true = _readonly(np.ones(n, dtype=np.bool_))
@@ -277,10 +245,9 @@ class TruckTrailerVectorEnv(VectorEnv):
     and ``reset(options={"reset_mask": ...})`` is not supported; for DISABLED use
     ``gymnasium.make_vec(..., vectorization_mode="sync", vector_kwargs={"autoreset_mode":
     AutoresetMode.DISABLED})``), then every argument of
-    ``TruckTrailerEnv`` (``action_mode``, ``dynamics``, ``params``, ``tolerance``, ``tol_x``,
-    ``tol_alpha``, ``max_episode_steps``, ``y_max``, ``render_mode``, ``flc_c``, and the
-    options ``start``, ``randomize``, ``obs_noise``, ``steer_rate``), with the same meaning
-    and validation.
+    ``TruckTrailerEnv``, with the same meaning and validation: the task, a ``TaskSpec``
+    (``task``, second positional) or its keyword arguments (``action_mode``, ``dynamics``,
+    ``params``, ..., the options), and ``render_mode``. ``envs.task`` is the task.
 
     ## Options
 
@@ -367,34 +334,21 @@ class TruckTrailerVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        action_mode: str = "steer",
-        dynamics: str = "paper",
-        params: Params | Mapping[str, float] | None = None,
-        tolerance: str = "standard",
-        tol_x: float | None = None,
-        tol_alpha: float | None = None,
-        max_episode_steps: int | None = None,
-        y_max: float = 300.0,
+        task: TaskSpec | None = None,
         render_mode: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        flc_c: Any = None,
-        start: str | Mapping[str, Any] = "random",
-        randomize: Mapping[str, Any] | None = None,
-        obs_noise: Any = None,
-        steer_rate: float | None = None,
+        **kwargs: Any,
     ):
         self._spec = None
         autoreset = _autoreset_mode(autoreset_mode)
         if render_mode is not None:
             choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
-        self._c = Core(
-            num_envs, autoreset, action_mode, dynamics, params, tolerance, tol_x, tol_alpha,
-            max_episode_steps, y_max, flc_c, start, randomize, obs_noise, steer_rate,
-        )  # fmt: skip
-        self._kwargs = dict(self._c.kwargs, render_mode=render_mode, autoreset_mode=autoreset)
+        self._c = Core(num_envs, autoreset, TaskSpec.of(task, **kwargs))
+        #: The task every sub-env runs (``truck_env.config.TaskSpec``).
+        self.task = self._c.task
         self.metadata = {**type(self).metadata, "autoreset_mode": autoreset}
         self.num_envs = self._c.n
-        self.action_mode = action_mode
+        self.action_mode = self.task.action_mode
         self.render_mode = render_mode
         self.autoreset_mode = autoreset
         self.config = self._c.config
@@ -409,7 +363,7 @@ class TruckTrailerVectorEnv(VectorEnv):
 
     @property
     def params(self) -> Params:
-        return Params(**self._kwargs["params"])
+        return self.task.rig
 
     @property
     def max_episode_steps(self) -> int:
@@ -553,10 +507,16 @@ class TruckTrailerVectorEnv(VectorEnv):
     def close_extras(self, **kwargs):
         pass
 
-    # Pickling and deepcopy: the constructor's arguments, the RNG and the core's snapshot.
+    # Pickling and deepcopy: the task and the constructor's other arguments, the RNG and the
+    # core's snapshot.
     def __getstate__(self):
         return {
-            "kwargs": dict(self._kwargs, num_envs=self.num_envs),
+            "kwargs": {
+                "num_envs": self.num_envs,
+                "task": self.task,
+                "render_mode": self.render_mode,
+                "autoreset_mode": self.autoreset_mode,
+            },
             "np_random": self._np_random,
             "np_random_seed": getattr(self, "_np_random_seed", None),
             "seeded": self._c.seeded,

@@ -24,16 +24,16 @@ from typing import Any
 import numpy as np
 import ray
 
-from truck_env.config import make_config
-from truck_env.evaluation.runner import BACKENDS, evaluate, run_episodes
+from truck_env.config import TaskSpec
+from truck_env.evaluation.runner import BACKENDS, evaluate, run_episodes, task_of
 from truck_env.integrations.rllib import ensure_ray
 
 __all__ = ["evaluate_distributed"]
 
 
 @ray.remote(num_cpus=1)
-def _run_shard(policy, cases: np.ndarray, kwargs: dict[str, Any]):
-    return run_episodes(policy, cases, **kwargs)
+def _run_shard(policy, cases: np.ndarray, task: TaskSpec, kwargs: dict[str, Any]):
+    return run_episodes(policy, cases, task, **kwargs)
 
 
 def _shards(n: int, k: int) -> list[slice]:
@@ -45,38 +45,31 @@ def _shards(n: int, k: int) -> list[slice]:
 def evaluate_distributed(
     policies: Sequence[Any],
     suite: Any,
+    task: TaskSpec | None = None,
     *,
     dynamics: Sequence[str] = ("paper",),
-    tolerance: str = "standard",
-    tol_x: float | None = None,
-    tol_alpha: float | None = None,
-    max_steps: int = 1000,
     record_paths: bool = False,
     progress: bool | None = None,
     backend: str = "auto",
     address: str | None = None,
     shards: int | None = None,
-    params: Any = None,
-    obs_noise: Any = None,
-    steer_rate: float | None = None,
     noise_seed: int = 0,
+    **task_kwargs: Any,
 ) -> dict[str, Any]:
-    """``evaluate.evaluate`` with the episodes run in Ray tasks: the same arguments, the same
-    report. ``shards``: pieces per (policy, dynamics) pair (default: the cluster's CPUs). The
-    perturbations (``params``, ``obs_noise``, ``steer_rate``, ``noise_seed``) are
-    ``evaluate``'s; each shard runs its cases with their suite indices (``case_offset``), so
-    the noise, and the report, are those of one process."""
+    """``runner.evaluate`` with the episodes run in Ray tasks: the same arguments (the task,
+    a ``TaskSpec`` or ``evaluate``'s keyword arguments), the same report. ``shards``: pieces
+    per (policy, dynamics) pair (default: the cluster's CPUs). The perturbations (``params``,
+    ``obs_noise``, ``steer_rate``, ``noise_seed``) are ``evaluate``'s; each shard runs its
+    cases with their suite indices (``case_offset``), so the noise, and the report, are those
+    of one process."""
 
     del progress  # no progress bar across workers
     if not policies:
         raise ValueError("no policies to evaluate")
     dyn = list(dict.fromkeys(dynamics))
-    for d in dyn:  # the errors evaluate gives, before anything is sent
-        make_config(
-            dynamics=d, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
-            max_episode_steps=max_steps, params=params, obs_noise=obs_noise,
-            steer_rate=steer_rate,
-        )  # fmt: skip
+    base = task_of(task, **task_kwargs)
+    # the errors evaluate gives, before anything is sent
+    tasks = {d: TaskSpec.of(base, dynamics=d) for d in dyn}
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}: allowed {', '.join(BACKENDS)}")
     ensure_ray(address)
@@ -84,23 +77,19 @@ def evaluate_distributed(
     k = shards or max(1, int(ray.cluster_resources().get("CPU", 1)))
     pieces = _shards(len(cases), k)
     cases_ref = [ray.put(cases[s]) for s in pieces]
+    kw = dict(record_paths=record_paths, progress=False, backend=backend, noise_seed=noise_seed)
     pending: dict[tuple[int, str], list] = {}
     for d in dyn:
         for i, p in enumerate(policies):
-            kw = dict(
-                dynamics=d, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
-                max_steps=max_steps, record_paths=record_paths, progress=False, backend=backend,
-                params=params, obs_noise=obs_noise, steer_rate=steer_rate, noise_seed=noise_seed,
-            )  # fmt: skip
             pref = ray.put(p)
             pending[(i, d)] = [
-                _run_shard.remote(pref, c, dict(kw, case_offset=s.start))
+                _run_shard.remote(pref, c, tasks[d], dict(kw, case_offset=s.start))
                 for c, s in zip(cases_ref, pieces, strict=True)
             ]
     index = {id(p): i for i, p in enumerate(policies)}
 
-    def gathered(policy, _cases, *, dynamics, **_kw):
-        parts = ray.get(pending[(index[id(policy)], dynamics)])
+    def gathered(policy, _cases, task, **_kw):
+        parts = ray.get(pending[(index[id(policy)], task.dynamics)])
         episodes, paths = [], [] if record_paths else None
         for s, (eps, ps) in zip(pieces, parts, strict=True):
             for e in eps:
@@ -111,8 +100,6 @@ def evaluate_distributed(
         return episodes, paths
 
     return evaluate(
-        policies, suite, dynamics=dyn, tolerance=tolerance, tol_x=tol_x, tol_alpha=tol_alpha,
-        max_steps=max_steps, record_paths=record_paths, progress=False, backend=backend,
-        runner=gathered, params=params, obs_noise=obs_noise, steer_rate=steer_rate,
-        noise_seed=noise_seed,
+        policies, suite, base, dynamics=dyn, record_paths=record_paths, progress=False,
+        backend=backend, runner=gathered, noise_seed=noise_seed,
     )  # fmt: skip

@@ -27,16 +27,19 @@ every policy; the report's ``config.backend`` is ``"vector"`` for both.
 
 ## Perturbations (the robustness suites)
 
-``run_episodes`` and ``evaluate`` take ``params`` (the rig, ``Params`` or a mapping with
-``v``, ``cab_length``, ``trailer_length``), ``obs_noise`` (Gaussian sigmas on the observed
-state, ``TruckTrailerEnv``'s forms) and ``steer_rate`` (degrees per step), passed to the env
-(``TruckTrailerEnv``'s arguments of those names) in every backend. The noise is per case:
+``run_episodes`` and ``evaluate`` run one task, a ``truck_env.config.TaskSpec`` (``task``) or
+the one their keyword arguments make (``task_of``: the env's arguments, ``max_steps`` for
+``max_episode_steps``), handed to the envs as it is in every backend: among them ``params``
+(the rig, ``Params`` or a mapping with ``v``, ``cab_length``, ``trailer_length``),
+``obs_noise`` (Gaussian sigmas on the observed state, ``TruckTrailerEnv``'s forms) and
+``steer_rate`` (degrees per step). The noise is per case:
 case ``i`` (its index in the suite; ``case_offset`` shifts it for a shard) runs in an env whose
 core is seeded with ``truck_env.vector.core_seed(noise_seed + i)``, as
 ``TruckTrailerEnv().reset(seed=noise_seed + i)`` seeds it, so its noise, and its record, do not
 depend on the batch, its size, its order, its threads or the backend (fused, vector, single).
-The report's ``config`` names the perturbations in force (``params``, ``obs_noise``,
-``steer_rate``, ``noise_seed``; keys absent when not set).
+The report's ``config`` names the perturbations in force (``params``, then every option set,
+in name order, such as ``obs_noise`` with its ``noise_seed`` and ``steer_rate``; keys absent
+when not set: ``perturbations``).
 
 ## Episode record (one per case)
 
@@ -71,6 +74,7 @@ against them here.)
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -81,15 +85,7 @@ import numpy as np
 
 from truck_env import _core
 from truck_env._core import __version__
-from truck_env.config import (
-    OUTCOMES,
-    as_params,
-    config_from,
-    make_config,
-    parse_obs_noise,
-    parse_steer_rate,
-    task_kwargs,
-)
+from truck_env.config import OUTCOMES, TaskSpec
 from truck_env.env import TruckTrailerEnv
 from truck_env.evaluation.policy import Policy
 from truck_env.evaluation.report import SCHEMA
@@ -154,28 +150,33 @@ def _records(cases, codes, steps, final, path_length) -> list[dict[str, Any]]:
         )
 
 
+def task_of(task: TaskSpec | None = None, /, max_steps: Any = None, **kwargs: Any) -> TaskSpec:
+    """The runners' task: ``task`` (a ``TaskSpec``) with the keyword arguments given replaced
+    (``TaskSpec.of``'s, ``max_steps`` the step limit ``max_episode_steps``)."""
+    if max_steps is not None:
+        kwargs["max_episode_steps"] = max_steps
+    return TaskSpec.of(task, **kwargs)
+
+
 def run_episodes(
     policy: Policy,
     cases: np.ndarray,
+    task: TaskSpec | None = None,
     *,
-    dynamics: str = "paper",
-    tolerance: str = "standard",
-    tol_x: float | None = None,
-    tol_alpha: float | None = None,
-    max_steps: int = 1000,
     record_paths: bool = False,
     progress: bool | None = None,
     backend: str = "auto",
-    params: Any = None,
-    obs_noise: Any = None,
-    steer_rate: float | None = None,
     noise_seed: int = 0,
     case_offset: int = 0,
+    **task_kwargs: Any,
 ) -> tuple[list[dict[str, Any]], list[np.ndarray] | None]:
     """Runs ``policy`` once from every case; returns the episode records (in case order) and,
     with ``record_paths``, each episode's rear trajectory as an ``(steps + 1, 2)`` array.
-    ``params``, ``obs_noise``, ``steer_rate``: the env's (see the module's Perturbations);
-    case ``i``'s core seed is ``core_seed(noise_seed + case_offset + i)``."""
+    The task is ``task`` or the one ``task_kwargs`` make (``task_of``: ``dynamics``,
+    ``tolerance``, ``tol_x``, ``tol_alpha``, ``max_steps``, the perturbations ``params``,
+    ``obs_noise``, ``steer_rate``, see the module's Perturbations), in the policy's action
+    mode and with its env arguments (``Policy.env_kwargs``); case ``i``'s core seed is
+    ``core_seed(noise_seed + case_offset + i)``."""
     cases = np.ascontiguousarray(np.asarray(cases, dtype=np.float64).reshape(-1, 4))
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}: allowed {', '.join(BACKENDS)}")
@@ -186,39 +187,28 @@ def run_episodes(
         )
     fused = backend in ("auto", "fused") and policy.rust is not None
     use_vector = backend in ("auto", "vector")
-    kw = dict(
-        action_mode=policy.mode,
-        dynamics=dynamics,
-        tolerance=tolerance,
-        tol_x=tol_x,
-        tol_alpha=tol_alpha,
-        max_episode_steps=max_steps,
-        **policy.env_kwargs,
-    )
-    for name, value in (("params", params), ("obs_noise", obs_noise), ("steer_rate", steer_rate)):
-        if value is not None:
-            kw[name] = value
+    spec = task_of(task, **task_kwargs, action_mode=policy.mode, **policy.env_kwargs)
     for name, value in (("noise_seed", noise_seed), ("case_offset", case_offset)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
             raise ValueError(f"invalid {name} = {value!r}: allowed an integer >= 0")
     seeds = list(
         range(int(noise_seed) + int(case_offset), int(noise_seed) + int(case_offset) + len(cases))
     )
-    bar = _progress(len(cases), f"{policy.name} ({dynamics})", progress)
+    bar = _progress(len(cases), f"{policy.name} ({spec.dynamics})", progress)
     try:
         if fused:
-            return _run_fused(policy, cases, kw, record_paths, bar, seeds)
+            return _run_fused(policy, cases, spec, record_paths, bar, seeds)
         if use_vector:
-            return _run_vector(policy, cases, kw, record_paths, bar, seeds)
-        return _run_single(policy, cases, kw, record_paths, bar, seeds)
+            return _run_vector(policy, cases, spec, record_paths, bar, seeds)
+        return _run_single(policy, cases, spec, record_paths, bar, seeds)
     finally:
         if bar is not None:
             bar.close()
 
 
-def _run_vector(policy, cases, kw, record_paths, bar, seeds):
+def _run_vector(policy, cases, task, record_paths, bar, seeds):
     n = len(cases)
-    env = TruckTrailerVectorEnv(n, **kw)
+    env = TruckTrailerVectorEnv(n, task)
     obs, info = env.reset(seed=seeds, options={"state": cases})
     x, y = info["x"].copy(), info["y"].copy()
     done = np.zeros(n, dtype=bool)
@@ -258,24 +248,17 @@ def _run_vector(policy, cases, kw, record_paths, bar, seeds):
     return records, paths
 
 
-def _run_fused(policy, cases, kw, record_paths, bar, seeds):
-    # The vector env's own defaults for what ``kw`` leaves out.
-    kwargs = task_kwargs(**{"params": None, "y_max": 300.0, "flc_c": None, **kw})
+def _run_fused(policy, cases, task, record_paths, bar, seeds):
     codes, steps, final, path, paths = policy.rust.run_episodes(
-        config_from(kwargs),
-        cases,
-        kwargs["action_mode"],
-        kwargs["flc_c"],
-        record_paths,
-        seeds=core_seeds(seeds),
+        task.config, cases, task.action_mode, task.flc_c, record_paths, seeds=core_seeds(seeds)
     )
     if bar is not None:
         bar.update(len(cases))
     return _records(cases, codes, steps, final, path), paths
 
 
-def _run_single(policy, cases, kw, record_paths, bar, seeds):
-    envs = [TruckTrailerEnv(**kw) for _ in cases]
+def _run_single(policy, cases, task, record_paths, bar, seeds):
+    envs = [TruckTrailerEnv(task) for _ in cases]
     n = len(cases)
     obs_list, paths, pos, length = [], [None] * n, [], []
     codes, steps = np.zeros(n, dtype=np.uint8), np.zeros(n, dtype=np.int64)
@@ -315,67 +298,56 @@ def _run_single(policy, cases, kw, record_paths, bar, seeds):
     return records, (paths if record_paths else None)
 
 
+def perturbations(task: TaskSpec, noise_seed: int = 0) -> dict[str, Any]:
+    """The report's record of the perturbations in force: ``params`` (if given), then every
+    option set, in name order (``obs_noise`` followed by its ``noise_seed``), as JSON values."""
+    out: dict[str, Any] = {}
+    if task.params is not None:
+        out["params"] = asdict(task.params)
+    for name in sorted(task.options):
+        out[name] = json.loads(json.dumps(task.options[name]))
+        if name == "obs_noise":
+            out["noise_seed"] = int(noise_seed)
+    return out
+
+
 def evaluate(
     policies: Sequence[Policy],
     suite: Suite,
+    task: TaskSpec | None = None,
     *,
     dynamics: Sequence[str] = ("paper",),
-    tolerance: str = "standard",
-    tol_x: float | None = None,
-    tol_alpha: float | None = None,
-    max_steps: int = 1000,
     record_paths: bool = False,
     progress: bool | None = None,
     backend: str = "auto",
     runner: Callable[..., Any] | None = None,
-    params: Any = None,
-    obs_noise: Any = None,
-    steer_rate: float | None = None,
     noise_seed: int = 0,
+    **task_kwargs: Any,
 ) -> dict[str, Any]:
     """Runs every policy under every dynamics over ``suite``; returns the JSON report (with
-    a private ``_paths`` entry per result when ``record_paths``). ``runner`` replaces
-    ``run_episodes`` (same signature; ``evaluation.distributed.evaluate_distributed`` uses
-    it). ``params``, ``obs_noise``, ``steer_rate``, ``noise_seed``: the perturbations (see
-    the module's Perturbations), the same for every policy."""
+    a private ``_paths`` entry per result when ``record_paths``). The task is ``task`` or the
+    one ``task_kwargs`` make (``task_of``: ``tolerance``, ``tol_x``, ``tol_alpha``,
+    ``max_steps``, the perturbations ``params``, ``obs_noise``, ``steer_rate``, see the
+    module's Perturbations), the same for every policy, run under each of ``dynamics``.
+    ``runner`` replaces ``run_episodes`` (called as ``runner(policy, cases, task,
+    record_paths=, progress=, backend=)``, plus ``noise_seed=`` under observation noise;
+    ``evaluation.distributed.evaluate_distributed`` uses it)."""
     if not policies:
         raise ValueError("no policies to evaluate")
     dyn = list(dict.fromkeys(dynamics))
-    for d in dyn:
-        # Validates dynamics, tolerance and the limits before any episode runs.
-        cfg = make_config(
-            dynamics=d,
-            tolerance=tolerance,
-            tol_x=tol_x,
-            tol_alpha=tol_alpha,
-            max_episode_steps=max_steps,
-            params=params,
-            obs_noise=obs_noise,
-            steer_rate=steer_rate,
-        )
-    perturb: dict[str, Any] = {}
-    if params is not None:
-        perturb["params"] = asdict(as_params(params))
-    if parse_obs_noise(obs_noise) is not None:
-        perturb["obs_noise"] = list(parse_obs_noise(obs_noise))
-        perturb["noise_seed"] = int(noise_seed)
-    if parse_steer_rate(steer_rate) is not None:
-        perturb["steer_rate"] = parse_steer_rate(steer_rate)
-    # Only the perturbations in force go to the runner (a custom one need not know them).
-    extra = {k: v for k, v in perturb.items() if k != "params"}
-    if params is not None:
-        extra["params"] = params
+    base = task_of(task, **task_kwargs)
+    # Validated before any episode runs, under every dynamics.
+    tasks = {d: TaskSpec.of(base, dynamics=d) for d in dyn}
+    perturb = perturbations(base, noise_seed)
+    # Only the noise seed in force goes to the runner (a custom one need not know it).
+    extra = {"noise_seed": perturb["noise_seed"]} if "noise_seed" in perturb else {}
     results = []
     for d in dyn:
         for p in policies:
             episodes, paths = (runner or run_episodes)(
                 p,
                 suite.cases,
-                dynamics=d,
-                tolerance=tolerance,
-                tol_x=tol_x,
-                tol_alpha=tol_alpha,
-                max_steps=max_steps,
+                tasks[d],
                 record_paths=record_paths,
                 progress=progress,
                 backend=backend,
@@ -397,15 +369,16 @@ def evaluate(
     for d in dyn:
         rows = [r for r in results if r["dynamics"] == d]
         comparisons += [compare(rows[0], r) for r in rows[1:]]
+    cfg = tasks[dyn[-1]].config
     return {
         "schema": SCHEMA,
         "suite": suite.describe(),
         "config": {
             "dynamics": dyn,
-            "tolerance": tolerance,
+            "tolerance": base.tolerance,
             "tol_x": cfg.tol_x,
             "tol_alpha": cfg.tol_alpha,
-            "max_steps": max_steps,
+            "max_steps": cfg.max_episode_steps,
             "backend": "single" if backend == "single" else "vector",
             "truck_env_version": __version__,
             **perturb,

@@ -6,7 +6,7 @@ imports it on first use, so ``import truck_env`` never does. See ``docs/architec
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,7 @@ from truck_env.config import (
     OBS_BOUND,
     OUTCOMES,
     Params,
+    TaskSpec,
     choice,
     info_params,
     parse_start,
@@ -44,7 +45,7 @@ class _SubEnv:
     whole batch (``reset``, ``step``, ``close``, ...) included, raises ``AttributeError``."""
 
     SHARED = (
-        "action_mode", "config", "params", "max_episode_steps", "render_mode", "metadata",
+        "action_mode", "task", "config", "params", "max_episode_steps", "render_mode", "metadata",
         "observation_space", "action_space",
     )  # fmt: skip
     OWN = ("state", "steps", "outcome", "render", "get_wrapper_attr", "set_wrapper_attr")
@@ -108,8 +109,9 @@ class TruckTrailerVecEnv(VecEnv):
     Episodes reset within the step that ends them: ``infos[i]["terminal_observation"]``
     holds the terminal observation, ``infos[i]["TimeLimit.truncated"]`` is set on every
     step, ``infos[i]["is_success"]`` at episode ends, and ``reset_infos[i]`` is the new
-    episode's info. The constructor takes plain arguments (``num_envs`` and those of
-    ``TruckTrailerEnv``), so ``functools.partial(TruckTrailerVecEnv, ...)`` pickles.
+    episode's info. The constructor takes ``num_envs`` and ``TruckTrailerEnv``'s
+    arguments (the task, a ``TaskSpec`` or its keyword arguments, and ``render_mode``), so
+    ``functools.partial(TruckTrailerVecEnv, ...)`` pickles; ``vec.task`` is the task.
 
     The options ``start``, ``randomize``, ``obs_noise`` and ``steer_rate`` are
     ``TruckTrailerEnv``'s (see its docstring), per sub-env as there; with ``randomize`` every
@@ -121,7 +123,7 @@ class TruckTrailerVecEnv(VecEnv):
     ``get_attr``/``set_attr``/``env_method`` honour ``indices``: each sub-env has its own
     ``state()``, ``steps``, ``outcome``, ``render()``, ``get_wrapper_attr``,
     ``set_wrapper_attr`` and the attributes ``set_attr`` gives it (kept per sub-env); the
-    shared configuration (``action_mode``, ``config``, ``params``, ``max_episode_steps``,
+    shared configuration (``action_mode``, ``task``, ``config``, ``params``, ``max_episode_steps``,
     ``render_mode``, ``metadata``, the spaces) can be read but not set (it is fixed at
     construction). ``env_method("reset")``, ``"step"`` or ``"close"`` raise
     ``AttributeError``: the sub-envs step and reset together, through the VecEnv.
@@ -130,30 +132,16 @@ class TruckTrailerVecEnv(VecEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        action_mode: str = "steer",
-        dynamics: str = "paper",
-        params: Params | Mapping[str, float] | None = None,
-        tolerance: str = "standard",
-        tol_x: float | None = None,
-        tol_alpha: float | None = None,
-        max_episode_steps: int | None = None,
-        y_max: float = 300.0,
+        task: TaskSpec | None = None,
         render_mode: str | None = None,
-        flc_c: Any = None,
-        start: str | Mapping[str, Any] = "random",
-        randomize: Mapping[str, Any] | None = None,
-        obs_noise: Any = None,
-        steer_rate: float | None = None,
+        **kwargs: Any,
     ):
         if render_mode is not None:
             choice("render_mode", render_mode, ("rgb_array",))
-        self._c = Core(
-            num_envs, AutoresetMode.SAME_STEP, action_mode, dynamics, params, tolerance,
-            tol_x, tol_alpha, max_episode_steps, y_max, flc_c, start, randomize, obs_noise,
-            steer_rate,
-        )  # fmt: skip
-        self._kwargs = dict(self._c.kwargs, render_mode=render_mode)
-        self.action_mode = action_mode
+        self._c = Core(num_envs, AutoresetMode.SAME_STEP, TaskSpec.of(task, **kwargs))
+        #: The task every sub-env runs (``truck_env.config.TaskSpec``).
+        self.task = self._c.task
+        self.action_mode = self.task.action_mode
         self.config = self._c.config
         self.render_mode = render_mode
         self._actions: np.ndarray | None = None
@@ -169,7 +157,7 @@ class TruckTrailerVecEnv(VecEnv):
 
     @property
     def params(self) -> Params:
-        return Params(**self._kwargs["params"])
+        return self.task.rig
 
     @property
     def max_episode_steps(self) -> int:
@@ -294,7 +282,11 @@ class TruckTrailerVecEnv(VecEnv):
 
     def __getstate__(self):
         return {
-            "kwargs": dict(self._kwargs, num_envs=self.num_envs),
+            "kwargs": {
+                "num_envs": self.num_envs,
+                "task": self.task,
+                "render_mode": self.render_mode,
+            },
             "seeded": self._c.seeded,
             "started": self._c.started,
             "snapshot": self._c.batch.snapshot(),

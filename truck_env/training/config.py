@@ -14,32 +14,17 @@ from typing import Any
 
 import numpy as np
 
-from truck_env.config import parse_start
+from truck_env.config import TASK_ARGUMENTS, parse_start
 from truck_env.evaluation.suites import SUITES, make_suite
 
 ALGOS = ("PPO", "SAC", "TD3", "DAgger")
 
 
-ENV_KEYS = {
-    "num_envs",
-    "action_mode",
-    "dynamics",
-    "params",
-    "tolerance",
-    "tol_x",
-    "tol_alpha",
-    "max_episode_steps",
-    "y_max",
-    # the start distribution and the robustness options of the core (passed through to the
-    # env's constructor; an env without them refuses them there)
-    "start",
-    "randomize",
-    "obs_noise",
-    "steer_rate",
-    # SB3 training only: a table { envs = n, start = box } or a list of them; n of the
-    # num_envs sub-envs draw their episodes' starts from box, those left over from start
-    "start_mix",
-}
+#: ``[env]``: the task's arguments (``truck_env.config.TASK_ARGUMENTS``, the options of the
+#: core included, so a new one needs nothing here; ``flc_c`` aside) and, for SB3 training,
+#: ``num_envs`` and ``start_mix`` (a table { envs = n, start = box } or a list of them; n of
+#: the num_envs sub-envs draw their episodes' starts from box, those left over from start).
+ENV_KEYS = {"num_envs", *(k for k in TASK_ARGUMENTS if k != "flc_c"), "start_mix"}
 
 
 # backend: "sb3" (the default) or "rllib" (training.rllib's configs); init: an SB3 model zip
