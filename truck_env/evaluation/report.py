@@ -57,13 +57,13 @@ def _pm(m: float | None, s: float | None) -> str:
     return "-" if m is None else f"{m:.2f}±{s:.2f}"
 
 
-_HEAD = (
+TABLE_HEAD = (
     "policy", "dynamics", "success", "95% CI", "docked", "missed", "jackknifed", "oob",
     "truncated", "|x| final", "|alpha| final", "steps", "path ratio", "dock err",
 )  # fmt: skip
 
 
-def _rows(report: dict[str, Any]) -> list[list[str]]:
+def table_rows(report: dict[str, Any]) -> list[list[str]]:
     rows = []
     for r in report["policies"]:
         m = r["metrics"]
@@ -94,7 +94,7 @@ def _comparison_lines(report: dict[str, Any]) -> list[str]:
     return lines
 
 
-def _header(report: dict[str, Any]) -> str:
+def report_header(report: dict[str, Any]) -> str:
     s, cfg = report["suite"], report["config"]
     return (
         f"suite {s['name']} ({s['version']}, {s['n']} cases"
@@ -106,8 +106,8 @@ def _header(report: dict[str, Any]) -> str:
 
 def format_table(report: dict[str, Any]) -> str:
     """The report as a plain-text table for a terminal."""
-    rows = [list(_HEAD)] + _rows(report)
-    widths = [max(len(r[i]) for r in rows) for i in range(len(_HEAD))]
+    rows = [list(TABLE_HEAD)] + table_rows(report)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(TABLE_HEAD))]
     left = {0, 1}
 
     def fmt(r):
@@ -116,7 +116,7 @@ def format_table(report: dict[str, Any]) -> str:
             for i, (v, w) in enumerate(zip(r, widths, strict=True))
         ).rstrip()
 
-    out = [_header(report), "", fmt(rows[0]), "  ".join("-" * w for w in widths)]
+    out = [report_header(report), "", fmt(rows[0]), "  ".join("-" * w for w in widths)]
     out += [fmt(r) for r in rows[1:]]
     if report["suite"]["n"] <= 10:
         out += ["", "cases (x, y, alpha, beta): " + "; ".join(
@@ -137,10 +137,10 @@ def format_markdown(report: dict[str, Any]) -> str:
     """The report as GitHub-flavoured Markdown (for a CI job summary); every name and header
     escaped (``md_escape``) so the table renders with its columns whatever the names hold."""
     name = md_escape(report["suite"]["name"])
-    out = [f"## truck-env eval: {name}", "", md_escape(_header(report)), ""]
-    out.append(md_row(_HEAD))
-    out.append("|" + "|".join("---" if i < 2 else "---:" for i in range(len(_HEAD))) + "|")
-    out += [md_row(r) for r in _rows(report)]
+    out = [f"## truck-env eval: {name}", "", md_escape(report_header(report)), ""]
+    out.append(md_row(TABLE_HEAD))
+    out.append("|" + "|".join("---" if i < 2 else "---:" for i in range(len(TABLE_HEAD))) + "|")
+    out += [md_row(r) for r in table_rows(report)]
     comp = _comparison_lines(report)
     if comp:
         out += ["", *[f"- {md_escape(c)}" for c in comp]]
