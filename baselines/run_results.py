@@ -1,7 +1,8 @@
 """Trains every configuration with 5 seeds, evaluates every final model, the fuzzy baselines
 and the ceiling of each mode (the shipped feasibility labels) on the same suites, and writes
 ``baselines/results/RESULTS.md``, ``results.json`` and ``learning_curves.png``; ships one agent
-per (mode, dynamics) that the issue asks for, chosen on a validation suite, to
+per (mode, dynamics) (setpoint paper, setpoint kinematic, steer paper, residual paper), chosen
+on a validation suite, to
 ``baselines/models/``.
 
     python baselines/run_results.py                      # every config x seeds 0-4, resumable
@@ -185,7 +186,7 @@ def _best_step(rows: list[dict]) -> int | None:
 def _at(step: int | None) -> str:
     """The ``agent at`` cell: the step of the run's agent, ``0 (start)`` for a fine-tune that
     kept the model it started from, ``-`` if unknown."""
-    return "-" if step is None else "0 (start)" if step == 0 else str(step)
+    return "-" if step is None else "0 (start)" if step == 0 else f"{step:,}"
 
 
 def _stored(runs: Path, name: str, seed: int, digest: set[str] | None) -> dict | None:
@@ -368,7 +369,7 @@ def _robustness(shipped: dict) -> list[dict]:
 
 
 def _targets(runs: list[dict], shipped: dict, comparisons: dict, ceil: dict) -> list[str]:
-    """Issue 15's targets, each with its figure and met / not met."""
+    """The baselines' targets, each with its figure and met / not met."""
 
     def ok(b: bool) -> str:
         return "met" if b else "not met"
@@ -625,7 +626,7 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
         lines.append(
             f"| `{r['config']}` | {r['seed']} | "
             + " | ".join(_fmt_rate(m[lb]) for lb in lab + vlab)
-            + f" | {r['timesteps']} | {_at(r.get('agent_timesteps'))} | "
+            + f" | {r['timesteps']:,} | {_at(r.get('agent_timesteps'))} | "
             f"{r['train_wall_s']:.0f} | {r['wall_s']:.0f} |"
         )
     if shipped:
@@ -679,7 +680,7 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
                 cells.append(f"{e['success_rate']:.3f} ({e['change']:+.3f}{star})")
             lines.append(f"| {r['policy']} | {r['mode']} | {r['dynamics']} | "
                          f"{r['nominal']:.3f} | " + " | ".join(cells) + " |")  # fmt: skip
-    lines += ["", "## Issue 15's targets (from the runs above)", ""]
+    lines += ["", "## Targets (from the runs above)", ""]
     lines += _targets(runs, shipped, comparisons, ceil)
     lines += ["", "![learning curves](learning_curves.png)", ""]
     (out / "RESULTS.md").write_text("\n".join(lines))

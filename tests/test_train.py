@@ -244,7 +244,7 @@ def test_run_results_ceilings_and_resume(tmp_path):
 
 
 def test_run_results_targets_lines():
-    """RESULTS.md's target lines: each of issue 15's targets with its figure and met / not
+    """RESULTS.md's target lines: each of the baselines' targets with its figure and met / not
     met, computed from the runs, the shipped agents, their comparisons and the ceilings."""
     rr = _run_results()
 

@@ -9,7 +9,18 @@ from __future__ import annotations
 import argparse
 import sys
 
-from truck_env.cli import bench, certify, eval, export_safe, paper, rollout, sweep, train, tune
+from truck_env.cli import (
+    bench,
+    certify,
+    eval,
+    examples,
+    export_safe,
+    paper,
+    rollout,
+    sweep,
+    train,
+    tune,
+)
 
 COMMANDS = (rollout, eval, certify, export_safe, paper, bench, train, tune, sweep)
 
@@ -19,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         command.add_parser(sub)
+    examples.apply(sub)  # summaries, option groups and examples of every subcommand's --help
     return p
 
 

@@ -5,25 +5,46 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 
 def add_parser(sub) -> None:
     b = sub.add_parser(
-        "bench", help="step throughput against CartPole and a plain numpy implementation"
+        "bench",
+        help="step throughput against CartPole and a plain numpy implementation",
+        description="Measure env steps per second against Gymnasium's CartPole and a plain "
+        "numpy implementation of the same dynamics, and the evaluation's throughput, all in "
+        "one process.",
     )
-    b.add_argument("--json", metavar="PATH", help="also write the results as JSON")
-    b.add_argument("--quick", action="store_true", help="fewer steps and repeats")
+    out = b.add_argument_group("output")
+    out.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    run_opts = b.add_argument_group("run")
+    run_opts.add_argument("--quick", action="store_true", help="fewer steps and repeats")
+    run_opts.add_argument(
+        "--check",
+        action="store_true",
+        help="also print the maintainers' speed targets (ratios); exit 1 if a measured one is"
+        " missed",
+    )
     b.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from truck_env.tools.bench import report
+    from truck_env.tools.bench import missed, report
     from truck_env.tools.bench import run as run_bench
 
     results = run_bench(quick=args.quick)
-    print(report(results))
+    print(report(results, check=args.check))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2, default=float)
             f.write("\n")
+    if args.check:
+        failed = missed(results)
+        for t in failed:
+            print(
+                f"bench: target missed: {t['target']} {t['ratio']:.2f}x < {t['needed']}x",
+                file=sys.stderr,
+            )
+        return 1 if failed else 0
     return 0

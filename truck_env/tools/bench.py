@@ -6,9 +6,10 @@ ways; (b) vector steps per second (env-steps, i.e. N per call) at N = 1, 16, 256
 ``NumpyTruckVectorEnv``, a plain numpy vectorised implementation of the same paper dynamics
 written here as a user would; (c) fuzzy-baseline evaluation throughput (episodes per second);
 (d) ``truck-env eval`` of the fuzzy cascade on the same random cases, fused (whole episodes in
-Rust, ``backend="fused"``) against the per-step vector runner (``backend="vector"``). Then the
-targets of issue 16 (and the older ones), each ok or MISS. Every figure is the median over
-repeats, all in one process. ``--json PATH`` writes them all.
+Rust, ``backend="fused"``) against the per-step vector runner (``backend="vector"``); (e) in
+full runs, ``evaluate()`` of 100,000 random cases. Every figure is the median over repeats, all
+in one process. ``--json PATH`` writes them all; ``--check`` also prints the maintainers'
+speed targets (``targets``), each ok or MISS, and fails when a measured one is missed.
 """
 
 from __future__ import annotations
@@ -316,7 +317,7 @@ def run(quick: bool = False, sizes=SIZES, modes=MODES) -> dict[str, Any]:
     results["vector"] = bench_vector(sizes, modes, seconds, repeats)
     results["fuzzy"] = bench_fuzzy(256, 256 if quick else 2048, 3 if quick else 5)
     results["eval"] = bench_eval(200 if quick else 2000, 3 if quick else 5)
-    # The 100k-episode evaluation of the issue (about 17M steps): skipped in quick runs.
+    # The 100k-episode evaluation (about 17M steps): skipped in quick runs.
     results["eval 100k"] = None if quick else bench_eval_100k()
     results["targets"] = targets(results)
     return results
@@ -327,9 +328,10 @@ def _ratio(a: float | None, b: float | None) -> float:
 
 
 def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
-    """Issue 16's targets (the first four), then the older ones; a ratio that was not measured
-    is NaN and never met."""
-    v, s, e = r["vector"], r["single"], r.get("eval", {})
+    """The maintainers' speed targets (``truck-env bench --check``): ratios measured seconds
+    apart in one process, so they hold on any machine; a ratio that was not measured is NaN
+    and never met."""
+    v, s = r["vector"], r["single"]
     big = r.get("eval 100k") or {}
     get = lambda n, k: v.get(str(n), {}).get(k)  # noqa: E731
     rows = [
@@ -339,8 +341,6 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
          _ratio(get(4096, "truck setpoint"), get(4096, "numpy steer")), 2.0),
         ("steer N=4096 vs CartPoleVectorEnv",
          _ratio(get(4096, "truck steer"), get(4096, "cartpole vector")), 2.0),
-        ("fused eval vs per-step eval (fuzzy)",
-         _ratio(e.get("fused episodes/s"), e.get("vector episodes/s")), 10.0),
         ("steer N=4096 vs numpy", _ratio(get(4096, "truck steer"), get(4096, "numpy steer")), 2.0),
         ("steer N=16 vs numpy", _ratio(get(16, "truck steer"), get(16, "numpy steer")), 10.0),
         ("setpoint N=4096 vs numpy setpoint",
@@ -365,7 +365,12 @@ def _fmt(x: float) -> str:
     return f"{x:.0f}"
 
 
-def report(r: dict[str, Any]) -> str:
+def missed(r: dict[str, Any]) -> list[dict[str, Any]]:
+    """The measured targets that were missed (``--check`` fails on them)."""
+    return [t for t in r["targets"] if math.isfinite(t["ratio"]) and not t["met"]]
+
+
+def report(r: dict[str, Any], check: bool = False) -> str:
     m = r["machine"]
     lines = [
         f"machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}; "
@@ -409,8 +414,8 @@ def report(r: dict[str, Any]) -> str:
             f"  per step (vector)      {_fmt(e['vector episodes/s']):>9}",
             f"  fused/per-step {_ratio(e['fused episodes/s'], e['vector episodes/s']):.1f}x; "
             f"same records: {'yes' if e['same records'] else 'NO'}",
-            "  (the per-step runner shares the fused one's Rust FLC calls; issue 16's 10x is"
-            " against the evaluation before its work: ./scripts/bench-against)",
+            "  (both runners act through the same Rust FLC calls; ./scripts/bench-against"
+            " times the 100k-case evaluation against an older commit)",
         ]
     big = r.get("eval 100k")
     if big:
@@ -418,8 +423,13 @@ def report(r: dict[str, Any]) -> str:
             f"  evaluate(), {big['episodes']} random cases (suite, fused episodes, records,"
             f" summary): {big['seconds']:.2f} s, success {big['success_rate']:.3f}"
         )
+    if not check:
+        return "\n".join(lines)
     lines += ["", f"targets ({m['cpu']}, batch kernel {m.get('batch_kernel', '?')})"]
     for t in r["targets"]:
+        if not math.isfinite(t["ratio"]):
+            lines.append(f"  n/a  {t['target']:<38}        - (not measured in this run)")
+            continue
         mark = "ok  " if t["met"] else "MISS"
         lines.append(f"  {mark} {t['target']:<38} {t['ratio']:>7.2f}x (needs >= {t['needed']}x)")
     return "\n".join(lines)
