@@ -544,7 +544,12 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
     lines = [
         "# Results: RL agents against the fuzzy baseline and the ceiling",
         "",
-        f"Machine: {mach}. Produced by `python baselines/run_results.py` from the configs in "
+        f"Machine of this report (the baselines, the ceilings and the shipped agents' "
+        f"comparisons and robustness): {mach}; of the stored runs (their tables and wall "
+        f"times): {'; '.join(sorted({str(r.get('machine', '?')) for r in runs}))}. "
+        "Torch policies' bits can differ between CPUs, so a shipped agent's figure below may "
+        "differ from its run's by a case. "
+        "Produced by `python baselines/run_results.py` from the configs in "
         "`baselines/configs/` and the finished runs stored in `baselines/results/runs/` "
         f"(resumable). {len(runs)} runs; the sum of their wall times (training, its periodic "
         "evaluations and the final evaluation on the reported and validation suites) is "

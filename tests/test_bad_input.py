@@ -1,7 +1,7 @@
 """The bad-input matrix: every row is one bad input, what it raises (type and message) or the
 documented behaviour, and a check that the process and the env survive it.
 
-The README's reliability section carries the same matrix as a table.
+docs/reliability.md carries the same matrix as a table.
 """
 
 from __future__ import annotations
