@@ -9,6 +9,7 @@ hooks:
   - docs/hooks/generated_pages.py
 theme:
   name: material
+  font: false  # the system fonts: the site fetches nothing from elsewhere
   features:
     - navigation.sections
     - content.code.copy

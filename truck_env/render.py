@@ -6,7 +6,7 @@ headless machine. ``HumanRenderer`` shows such frames in a pygame-ce window
 (``render_mode="human"``); pygame is imported lazily, only when a
 ``HumanRenderer`` is built.
 
-Geometry (the README's Conventions), world units, angles in degrees: the dock is the
+Geometry (docs/environment.md's Conventions), world units, angles in degrees: the dock is the
 origin and ``(x, y)`` is the centre of the trailer's rear. ``alpha`` is the
 angle from the +y axis to the trailer's heading (rear to hitch), positive
 towards +x, so the hitch is at ``(x + L_T sin(alpha), y + L_T cos(alpha))``.
