@@ -5,7 +5,7 @@ hitch-angle setpoint, as FLC_T does: the comparison is on equal terms. The repor
 agent with the cascade case by case (McNemar's exact test).
 
     python examples/train_ppo_setpoint.py                # 300k steps, 2000 random cases
-    python examples/train_ppo_setpoint.py --quick        # a few thousand steps (what CI runs)
+    python examples/train_ppo_setpoint.py --quick        # 2048 steps (what CI runs)
 
 Needs the sb3 extra: pip install 'truck-env[sb3]'.
 """
@@ -19,13 +19,13 @@ from pathlib import Path
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="a short run (CI)")
-    p.add_argument("--timesteps", type=int, help="training steps (300000; --quick 4096)")
-    p.add_argument("--episodes", type=int, help="random cases to compare on (2000; --quick 100)")
+    p.add_argument("--timesteps", type=int, help="training steps (300000; --quick 2048)")
+    p.add_argument("--episodes", type=int, help="random cases to compare on (2000; --quick 50)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="out/train_ppo_setpoint", help="where the model goes")
     args = p.parse_args(argv)
-    steps = args.timesteps or (4096 if args.quick else 300_000)
-    episodes = args.episodes or (100 if args.quick else 2000)
+    steps = args.timesteps or (2048 if args.quick else 300_000)
+    episodes = args.episodes or (50 if args.quick else 2000)
 
     from stable_baselines3 import PPO
 
@@ -39,9 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     venv = TruckTrailerVecEnv(num_envs=16, action_mode="setpoint", start="hard")
-    model = PPO(
-        "MlpPolicy", venv, n_steps=256, batch_size=1024, gamma=0.995, seed=args.seed, verbose=0
-    )
+    n_steps = 128 if args.quick else 256  # a rollout of 16 envs x n_steps per update
+    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=1024, gamma=0.995,
+                seed=args.seed, verbose=0)  # fmt: skip
     model.learn(steps)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,7 +1,7 @@
 """MkDocs hook: pages generated at build time, so they cannot drift from their source.
 
-- ``reference/cli.md``: every ``truck-env`` subcommand's ``--help``, from the argparse parsers
-  (``truck_env.cli.examples.cli_markdown``);
+- in ``reference/cli.md``, the marker ``<!-- cli-help -->`` becomes every ``truck-env``
+  subcommand's ``--help``, from the argparse parsers (``truck_env.cli.examples.cli_markdown``);
 - ``changelog.md``: the repository's ``CHANGELOG.md``;
 - ``results.md`` and ``img/learning_curves.png``: ``baselines/results/RESULTS.md`` (written by
   ``baselines/run_results.py``) and its figure;
@@ -19,12 +19,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def on_files(files: Files, config) -> Files:
-    from truck_env.cli.examples import cli_markdown
-
     results = (ROOT / "baselines" / "results" / "RESULTS.md").read_text()
     results = results.replace("](learning_curves.png)", "](img/learning_curves.png)")
     pages = {
-        "reference/cli.md": cli_markdown(),
         "changelog.md": (ROOT / "CHANGELOG.md").read_text(),
         "results.md": results,
     }
@@ -36,7 +33,15 @@ def on_files(files: Files, config) -> Files:
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
+    if page.file.src_uri == "reference/cli.md":
+        from truck_env.cli.examples import cli_markdown
+
+        if "<!-- cli-help -->" not in markdown:
+            raise ValueError("reference/cli.md lost its <!-- cli-help --> marker")
+        markdown = markdown.replace("<!-- cli-help -->", cli_markdown())
     if page.file.src_uri == "performance.md":
+        if "<!-- bench.txt -->" not in markdown:
+            raise ValueError("performance.md lost its <!-- bench.txt --> marker")
         bench = (ROOT / "docs" / "data" / "bench.txt").read_text().rstrip()
         markdown = markdown.replace("<!-- bench.txt -->", f"```text\n{bench}\n```")
     return markdown
