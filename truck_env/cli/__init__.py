@@ -26,7 +26,12 @@ COMMANDS = (rollout, eval, certify, export_safe, paper, bench, train, tune, swee
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="truck-env", description="The truck-env command.")
+    p = argparse.ArgumentParser(
+        prog="truck-env",
+        description="Evaluate, certify, train and gate docking controllers for the "
+        "truck-and-trailer backer-upper problem. `truck-env COMMAND --help` shows a "
+        "command's options and examples.",
+    )
     sub = p.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         command.add_parser(sub)
