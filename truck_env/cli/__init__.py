@@ -10,7 +10,18 @@ import argparse
 import sys
 import traceback
 
-from truck_env.cli import bench, certify, eval, export_safe, paper, rollout, sweep, train, tune
+from truck_env.cli import (
+    bench,
+    certify,
+    eval,
+    examples,
+    export_safe,
+    paper,
+    rollout,
+    sweep,
+    train,
+    tune,
+)
 
 COMMANDS = (rollout, eval, certify, export_safe, paper, bench, train, tune, sweep)
 
@@ -22,7 +33,9 @@ EXIT_OK, EXIT_GATE, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="truck-env",
-        description="The truck-env command. Exit codes: 0 passed, 1 a gate failed, 2 bad input "
+        description="Evaluate, certify, train and gate docking controllers for the "
+        "truck-and-trailer backer-upper problem. `truck-env COMMAND --help` shows a "
+        "command's options and examples. Exit codes: 0 passed, 1 a gate failed, 2 bad input "
         "or usage (one line on stderr), 3 an internal error (one line; --debug for the "
         "traceback).",
     )
@@ -32,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         command.add_parser(sub)
+    examples.apply(sub)  # summaries, option groups and examples of every subcommand's --help
     return p
 
 
