@@ -666,10 +666,10 @@ def test_junit_xml_is_valid_with_control_characters_in_names():
 
 
 def test_every_case_has_a_row_in_the_reliability_table():
-    text = (ROOT / "docs/reliability-rows.md").read_text()
-    # The rows render as the README's two-column table (header + 18 rows).
+    text = (ROOT / "docs/reliability.md").read_text()
+    # The rows render in the docs' two-column bad-input table (header + its rows).
     (table,), _ = _tables(text)
-    assert table[0] == ["input", "what happens"] and len(table) == 19
+    assert table[0] == ["input", "what happens"] and len(table) >= 19
     assert all(len(r) == 2 for r in table), [r for r in table if len(r) != 2]
     for needle in ("negative", "counts", "symlink", "FIFO", "/dev/zero", "O_TMPFILE",
                    "--write-baseline", "exit 3", "nested", "n_steps", "net_arch", "policy.pth",
