@@ -38,6 +38,12 @@ ENV_ID = "truck_env/TruckTrailer-v0"
 STATE_NAMES = ("x", "y", "alpha", "beta")
 #: Outcome names by the core's outcome code (``_core.Batch.outcomes()``): 0 is a running episode.
 OUTCOMES: tuple[str, ...] = tuple(_core.OUTCOMES)
+#: ``info["outcome_code"]`` of each outcome name: its index in ``OUTCOMES``, a ``numpy.uint8``
+#: (the core's outcome codes), so ``OUTCOMES[info["outcome_code"]] == info["outcome"]``.
+OUTCOME_CODES: dict[str, np.uint8] = {name: np.uint8(i) for i, name in enumerate(OUTCOMES)}
+#: ``info["outcome"]`` of each outcome name: the name as a ``numpy.str_`` (a ``str`` with a
+#: dtype, as TorchRL's info readers need).
+OUTCOME_NAMES: dict[str, np.str_] = {name: np.str_(name) for name in OUTCOMES}
 MAX_ALPHA_DEG = 180.0  # alpha is wrapped to (-180, 180]
 
 
@@ -329,10 +335,14 @@ def reset_options(options: Any, allowed: tuple[str, ...] = ("state", "start")) -
     return dict(options)
 
 
-def info_params(params: tuple[float, float, float]) -> dict[str, float]:
-    """The episode's rig as ``info`` carries it when ``randomize`` is on."""
+def info_params(params: tuple[float, float, float]) -> dict[str, np.float64]:
+    """The episode's rig as ``info`` carries it when ``randomize`` is on (numpy scalars)."""
     v, cab, trailer = params
-    return {"v": v, "cab_length": cab, "trailer_length": trailer}
+    return {
+        "v": np.float64(v),
+        "cab_length": np.float64(cab),
+        "trailer_length": np.float64(trailer),
+    }
 
 
 def as_action(action: Any) -> float:
@@ -350,11 +360,6 @@ def as_action(action: Any) -> float:
     if not math.isfinite(v):
         raise ValueError(f"action must be finite, got {v}")
     return v
-
-
-def state_info(state: tuple[float, float, float, float]) -> dict[str, float]:
-    x, y, alpha, beta = state
-    return {"x": x, "y": y, "alpha": alpha, "beta": beta}
 
 
 def parse_state(state: Any, *, prefix: str = "state.") -> tuple[float, float, float, float]:

@@ -15,6 +15,8 @@ from truck_env import _core
 from truck_env.config import (
     DEFAULT_MAX_EPISODE_STEPS,
     OBS_BOUND,
+    OUTCOME_CODES,
+    OUTCOME_NAMES,
     Params,
     _choice,
     as_action,
@@ -24,7 +26,6 @@ from truck_env.config import (
     parse_state,
     reset_options,
     spec_with_limit,
-    state_info,
     task_kwargs,
 )
 
@@ -123,8 +124,35 @@ class TruckTrailerEnv(gym.Env):
     step; the final state is that crossing): **docked** if ``|x| <= tol_x`` and
     ``|alpha| <= tol_alpha``, else **missed**. Terminated as **jackknifed** if ``|beta| > 90``,
     or **out_of_bounds** if ``|x| > 100`` or ``y > y_max``. Truncated (**truncated**) at
-    ``max_episode_steps`` (1000). ``info["outcome"]`` names it; ``info["is_success"]`` is set at
-    the end of every episode.
+    ``max_episode_steps`` (1000). ``info["outcome"]`` names it (``info["outcome_code"]`` is its
+    code) and ``info["is_success"]`` says whether it docked (see Info).
+
+    ## Info
+
+    ``reset`` and every ``step`` return an ``info`` dict with the same keys (Minari's
+    ``DataCollector(record_infos=True)`` needs that), each value a numpy scalar (TorchRL's
+    ``GymEnv`` and ``auto_register_info_dict`` read each value's dtype):
+
+    | key | dtype | what it is |
+    |-----|-------|------------|
+    | ``x``, ``y`` | float64 | the trailer's rear (at the end: the dock-line crossing) |
+    | ``alpha``, ``beta`` | float64 | trailer heading, cab angle; degrees |
+    | ``steps`` | int64 | steps taken in this episode (0 at reset) |
+    | ``outcome`` | str_ | ``"running"`` until the episode ends, then how it ended |
+    | ``outcome_code`` | uint8 | the outcome's index in ``truck_env.config.OUTCOMES`` |
+    | ``is_success`` | bool_ | True on the step that docks, else False (reset included) |
+    | ``v``, ``cab_length``, ``trailer_length`` | float64 | only with ``randomize``: the rig |
+
+    The state is the true, noise-free one. The outcomes and their codes: 0 ``running``, 1
+    ``docked``, 2 ``missed``, 3 ``jackknifed``, 4 ``out_of_bounds``, 5 ``truncated``
+    (``OUTCOMES[info["outcome_code"]] == info["outcome"]``). ``is_success`` is
+    Stable-Baselines3's key (``EvalCallback`` and ``Monitor`` read it at episode ends). With
+    ``randomize`` the rig keys are in every info of the episode, reset included.
+
+    ``outcome`` is a ``numpy.str_``, a ``str`` subclass (``info["outcome"] == "docked"``,
+    ``json.dumps`` and formatting work as with ``str``). The vector env's infos carry the same
+    keys as arrays (see ``TruckTrailerVectorEnv``); the Stable-Baselines3 adapter's are these
+    dicts, plus SB3's own keys.
 
     ## Arguments
 
@@ -268,9 +296,16 @@ class TruckTrailerEnv(gym.Env):
         self._spec = value
 
     def _info(self, outcome: str) -> dict[str, Any]:
-        info: dict[str, Any] = state_info(self._core.state())
-        info["steps"] = self._core.steps
-        info["outcome"] = outcome
+        """The step's ``info`` (see ## Info): the same keys at every step and reset, each a
+        numpy scalar."""
+        x, y, alpha, beta = self._core.state()
+        info: dict[str, Any] = {
+            "x": np.float64(x), "y": np.float64(y),
+            "alpha": np.float64(alpha), "beta": np.float64(beta),
+            "steps": np.int64(self._core.steps),
+            "outcome": OUTCOME_NAMES[outcome], "outcome_code": OUTCOME_CODES[outcome],
+            "is_success": np.True_ if outcome == "docked" else np.False_,
+        }  # fmt: skip
         if self._randomized:
             info.update(info_params(self._core.params()))
         return info
@@ -292,8 +327,6 @@ class TruckTrailerEnv(gym.Env):
     def step(self, action):
         obs, reward, terminated, truncated, outcome = self._core.step(as_action(action))
         info = self._info(outcome)
-        if terminated or truncated:
-            info["is_success"] = outcome == "docked"
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info

@@ -10,7 +10,11 @@ an observation encodes and follows the plan, planning afresh when it stops docki
 
 All take single observations of shape (4,) or batches (n, 4) and return actions of shape
 (1,) or (n, 1), so anything that evaluates an SB3 model (``evaluate_policy``, a loop over
-``model.predict``) evaluates them too. Inference runs in Rust.
+``model.predict``) evaluates them too. Inference runs in Rust. Each is also callable in the
+two forms that tools built on SB3 call a policy function: ``policy(obs)`` returns the actions;
+``policy(obs, state, episode_start)`` (imitation's ``rollout.rollout`` and
+``generate_trajectories`` call a callable so, with ``state`` None and ``episode_start`` the
+previous step's dones) returns ``(actions, state)``, as ``predict`` does.
 """
 
 from __future__ import annotations
@@ -27,6 +31,20 @@ from truck_env.fuzzy import FuzzyController, as_controller
 __all__ = ["CascadedFuzzyPolicy", "FLCTPolicy", "PlannerPolicy", "policy_for_mode"]
 
 Source = FuzzyController | str | os.PathLike[str] | None
+
+_UNSET = object()
+
+
+def _call(policy, observation, state, episode_start):
+    """``policy(obs)`` -> actions; ``policy(obs, state[, episode_start])`` -> ``(actions,
+    state)``: the two call forms of a policy function (see the module docstring)."""
+    if state is _UNSET and episode_start is _UNSET:
+        return policy.predict(observation)[0]
+    return policy.predict(
+        observation,
+        None if state is _UNSET else state,
+        None if episode_start is _UNSET else episode_start,
+    )
 
 
 class _FuzzyPolicy:
@@ -47,8 +65,10 @@ class _FuzzyPolicy:
         actions = self._core.act(np.ascontiguousarray(obs.reshape(-1, 4)), self._output)
         return (actions[0] if single else actions), state
 
-    def __call__(self, observation):
-        return self.predict(observation)[0]
+    def __call__(self, observation, state=_UNSET, episode_start=_UNSET):
+        """``policy(obs)``: the actions; ``policy(obs, state, episode_start)``: ``(actions,
+        state)``, as ``predict``."""
+        return _call(self, observation, state, episode_start)
 
     def run_episodes(
         self,
@@ -162,7 +182,9 @@ class PlannerPolicy:
         self._core = _core.Planner(self.config, action_mode, fll, int(seed), int(budget))
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        """SB3's signature: returns ``(actions, state)``."""
+        """SB3's signature: returns ``(actions, state)``. ``state`` is returned as given;
+        ``episode_start`` is not needed (a row whose plan no longer docks from its
+        observation, as a new episode's, is planned afresh)."""
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
         if obs.shape[-1:] != (4,) or obs.ndim not in (1, 2):
@@ -170,8 +192,10 @@ class PlannerPolicy:
         actions = self._core.act(np.ascontiguousarray(obs.reshape(-1, 4)))
         return (actions[0] if single else actions), state
 
-    def __call__(self, observation):
-        return self.predict(observation)[0]
+    def __call__(self, observation, state=_UNSET, episode_start=_UNSET):
+        """``policy(obs)``: the actions; ``policy(obs, state, episode_start)``: ``(actions,
+        state)``, as ``predict``."""
+        return _call(self, observation, state, episode_start)
 
     def run_episodes(
         self,

@@ -139,6 +139,9 @@ class Core:
         self.started = False
         self.all_true = _readonly(np.ones(n, dtype=np.bool_))
         self.running = _readonly(np.full(n, "running", dtype=object))
+        #: ``outcome_code`` and ``is_success`` of a step in which no episode is over.
+        self.no_codes = _readonly(np.zeros(n, dtype=np.uint8))
+        self.no_success = _readonly(np.zeros(n, dtype=np.bool_))
         self.paths: _Paths | None = None
 
     def track_paths(self) -> None:
@@ -324,15 +327,23 @@ class TruckTrailerVectorEnv(VectorEnv):
 
     ## Infos
 
-    A dict of arrays, each with its boolean mask ``_key``, as ``SyncVectorEnv`` builds them:
-    ``x``, ``y``, ``alpha``, ``beta`` (float64, degrees), ``steps`` (int64) and ``outcome``
-    (object array of names) for every sub-env; with ``randomize``, ``v``, ``cab_length`` and
+    A dict of arrays, each with its boolean mask ``_key``, as ``SyncVectorEnv`` builds them
+    from ``TruckTrailerEnv``'s infos (see its ## Info): the same keys in every step and reset,
+    each for every sub-env (masks all true): ``x``, ``y``, ``alpha``, ``beta`` (float64,
+    degrees), ``steps`` (int64), ``outcome`` (object array of names), ``outcome_code`` (uint8,
+    the names' indices in ``truck_env.config.OUTCOMES``), ``is_success`` (bool: the sub-envs
+    that docked in this step); with ``randomize``, ``v``, ``cab_length`` and
     ``trailer_length`` (float64, each sub-env's rig in its current episode; in ``final_info``
-    the ended episode's); ``is_success`` (bool) only for sub-envs whose
-    episode ended in this step (the key is absent when none did). Masks that are all true are
-    shared read-only arrays; every other array is new in each step (a reference kept from one
-    step is not changed by later ones), except SAME_STEP's ``outcome``, a shared read-only
-    array of ``"running"``. The names equal ``truck_env.config.OUTCOMES``' strings (compare
+    the ended episode's). In NEXT_STEP a sub-env's outcome is that of the step (its episode's
+    ending in the step that ends it); in SAME_STEP every sub-env is in a running episode (one
+    that ended is already in its next), so ``outcome`` is ``"running"``, ``outcome_code`` 0
+    and ``is_success`` False throughout, and the ended episodes' outcomes are in
+    ``final_info`` (``outcome``, ``outcome_code``, ``is_success``, masked by
+    ``final_info["_outcome"]``). Masks that are all true are shared read-only arrays, and so
+    are the arrays that are the same in every step (SAME_STEP's ``outcome``,
+    ``outcome_code`` and ``is_success``; ``is_success`` in a NEXT_STEP step where no episode
+    ended); every other array is new in each step (a reference kept from one step is not
+    changed by later ones). The names equal ``truck_env.config.OUTCOMES``' strings (compare
     them with ``==``: they need not be the same objects).
 
     ## Rendering
@@ -444,13 +455,14 @@ class TruckTrailerVectorEnv(VectorEnv):
     def autotune(self, on: bool) -> None:
         self._c.batch.autotune = bool(on)
 
-    def _infos(self, state: np.ndarray, steps: np.ndarray, outcome: np.ndarray) -> dict:
+    def _infos(self, state, steps, outcome, codes, success) -> dict:
         t = state.T
         m = self._c.all_true
         infos = {
             "x": t[0], "_x": m, "y": t[1], "_y": m,
             "alpha": t[2], "_alpha": m, "beta": t[3], "_beta": m,
             "steps": steps, "_steps": m, "outcome": outcome, "_outcome": m,
+            "outcome_code": codes, "_outcome_code": m, "is_success": success, "_is_success": m,
         }  # fmt: skip
         if self._c.randomized:
             p = self._c.params().T
@@ -480,7 +492,8 @@ class TruckTrailerVectorEnv(VectorEnv):
         states = _parse_states(opts["state"], c.n) if "state" in opts else None
         start = parse_start(opts["start"], name="options.start") if "start" in opts else None
         obs, state, steps = c.reset(states, start)
-        return obs, self._infos(state, steps, c.running.copy())
+        codes, success = np.zeros(c.n, dtype=np.uint8), np.zeros(c.n, dtype=np.bool_)
+        return obs, self._infos(state, steps, c.running.copy(), codes, success)
 
     def step(self, actions):
         c = self._c
@@ -492,15 +505,15 @@ class TruckTrailerVectorEnv(VectorEnv):
             actions
         )
         if c.same_step:
-            infos = self._infos(state, steps, c.running)
+            # Every sub-env is in a running episode (those that ended, in their next one).
+            infos = self._infos(state, steps, c.running, c.no_codes, c.no_success)
             if n_done:
                 infos.update(self._final(codes, fo, fs, fsn, before))
         else:
-            names, success, ended = c.outcome_infos(codes)
-            infos = self._infos(state, steps, names)
-            if success is not None:
-                infos["is_success"] = success
-                infos["_is_success"] = ended
+            names, success, _ = c.outcome_infos(codes)
+            infos = self._infos(
+                state, steps, names, codes, c.no_success if success is None else success
+            )
         return obs, rewards, terminated, truncated, infos
 
     def _final(self, codes, final_obs_rows, final_state_rows, final_steps_rows, params=None):
@@ -518,7 +531,8 @@ class TruckTrailerVectorEnv(VectorEnv):
             "x": fs[0], "_x": mask, "y": fs[1], "_y": mask,
             "alpha": fs[2], "_alpha": mask, "beta": fs[3], "_beta": mask,
             "steps": final_steps_rows, "_steps": mask, "outcome": names, "_outcome": mask,
-            "is_success": success, "_is_success": mask,
+            "outcome_code": codes, "_outcome_code": mask, "is_success": success,
+            "_is_success": mask,
         }  # fmt: skip
         if params is not None:
             p = np.zeros((3, self._c.n), dtype=np.float64)

@@ -23,6 +23,7 @@ except ImportError as e:  # pragma: no cover - exercised only without SB3
 from truck_env import _core
 from truck_env.config import (
     OBS_BOUND,
+    OUTCOME_NAMES,
     OUTCOMES,
     Params,
     _choice,
@@ -107,9 +108,11 @@ class TruckTrailerVecEnv(VecEnv):
     seeds sub-env ``i`` as ``TruckTrailerEnv().reset(seed=s + i)`` (SB3's convention).
     Episodes reset within the step that ends them: ``infos[i]["terminal_observation"]``
     holds the terminal observation, ``infos[i]["TimeLimit.truncated"]`` is set on every
-    step, ``infos[i]["is_success"]`` at episode ends, and ``reset_infos[i]`` is the new
-    episode's info. The constructor takes plain arguments (``num_envs`` and those of
-    ``TruckTrailerEnv``), so ``functools.partial(TruckTrailerVecEnv, ...)`` pickles.
+    step, and ``reset_infos[i]`` is the new episode's info. Every info (and ``reset_infos``)
+    has the keys and numpy scalar types of ``TruckTrailerEnv``'s (see its ## Info:
+    ``is_success`` False until the step that docks, ``outcome_code``). The constructor takes
+    plain arguments (``num_envs`` and those of ``TruckTrailerEnv``), so
+    ``functools.partial(TruckTrailerVecEnv, ...)`` pickles.
 
     The options ``start``, ``randomize``, ``obs_noise`` and ``steer_rate`` are
     ``TruckTrailerEnv``'s (see its docstring), per sub-env as there; with ``randomize`` every
@@ -240,12 +243,12 @@ class TruckTrailerVecEnv(VecEnv):
             reset_info = infos[i]
             del reset_info["TimeLimit.truncated"]
             self.reset_infos[i] = reset_info
-            x, y, a, b = fs[i].tolist()
-            code = int(codes[i])
+            x, y, a, b = fs[i]  # numpy scalars, as TruckTrailerEnv's info holds them
+            code = codes[i]
             infos[i] = {
                 "x": x, "y": y, "alpha": a, "beta": b,
-                "steps": int(fsn[i]), "outcome": OUTCOMES[code],
-                "is_success": code == DOCKED,
+                "steps": fsn[i], "outcome": OUTCOME_NAMES[OUTCOMES[code]], "outcome_code": code,
+                "is_success": np.True_ if code == DOCKED else np.False_,
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
                 "terminal_observation": fo[i].copy(),
             }  # fmt: skip

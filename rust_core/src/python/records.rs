@@ -3,7 +3,10 @@
 //! a second there); `records_tuple`: the fused runs' arrays; `step_infos`: the SB3 adapter's
 //! info dict per sub-env and step (half of its step at 64 envs when built in Python).
 
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArrayDescrMethods, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::intern;
 use pyo3::prelude::*;
@@ -100,11 +103,33 @@ pub fn episode_records<'py>(
     Ok(out)
 }
 
+/// A numpy scalar of `v` (`numpy.float64`, `numpy.int64`, `numpy.uint8`, `numpy.bool_`...),
+/// as indexing an array of `T` gives it.
+fn np_scalar<'py, T: numpy::Element + Copy>(py: Python<'py>, v: T) -> PyResult<Bound<'py, PyAny>> {
+    let descr = numpy::dtype::<T>(py);
+    let mut v = v;
+    // SAFETY: `PyArray_Scalar` copies `size_of::<T>()` bytes from `&mut v`, which is a `T`
+    // of the dtype `descr` describes; it borrows `descr` (does not steal it) and returns a new
+    // reference or null with an exception set.
+    unsafe {
+        let ptr = numpy::npyffi::PY_ARRAY_API.PyArray_Scalar(
+            py,
+            (&mut v as *mut T).cast(),
+            descr.as_dtype_ptr(),
+            std::ptr::null_mut(),
+        );
+        Bound::from_owned_ptr_or_err(py, ptr)
+    }
+}
+
 /// The SB3 adapter's infos of a step (or a reset): one fresh dict per row, `{"x", "y",
 /// "alpha", "beta"}` from row `i` of `state` (degrees), `"steps": steps[i]`, `"outcome":
-/// "running"` and, with `time_limit`, `"TimeLimit.truncated": False`, keys in that order; the
+/// "running"`, `"outcome_code": 0`, `"is_success": False` and, with `time_limit`,
+/// `"TimeLimit.truncated": False`, keys in that order, the values numpy scalars as
+/// `TruckTrailerEnv`'s info holds them (`numpy.float64`, `numpy.int64`, `numpy.str_`,
+/// `numpy.uint8`, `numpy.bool_`; `TimeLimit.truncated` a Python bool, as SB3 sets it); the
 /// caller replaces the dicts of the sub-envs whose episode ended. The same dicts as the
-/// Python comprehension they replace (`tests/test_sb3_vec.py`).
+/// single env's infos in a `DummyVecEnv` (`tests/test_sb3_vec.py`).
 #[pyfunction]
 pub fn step_infos<'py>(
     py: Python<'py>,
@@ -128,23 +153,28 @@ pub fn step_infos<'py>(
         intern!(py, "alpha"),
         intern!(py, "beta"),
     ];
-    let (k_steps, k_outcome, k_trunc) = (
+    let (k_steps, k_outcome, k_code, k_success, k_trunc) = (
         intern!(py, "steps"),
         intern!(py, "outcome"),
+        intern!(py, "outcome_code"),
+        intern!(py, "is_success"),
         intern!(py, "TimeLimit.truncated"),
     );
     // Each dict a copy of a template holding every key (CPython copies a small dict's table
-    // in one go), then its five values set in place: no resize of a growing dict, which
-    // made the dicts built key by key no faster than the Python comprehension.
+    // in one go), then its five varying values set in place: no resize of a growing dict,
+    // which made the dicts built key by key no faster than the Python comprehension.
     let template = PyDict::new(py);
     for k in keys {
         template.set_item(k, 0.0)?;
     }
     template.set_item(k_steps, 0)?;
-    template.set_item(
-        k_outcome,
-        pyo3::types::PyString::intern(py, Outcome::Running.name()),
-    )?;
+    let running = py
+        .import(intern!(py, "numpy"))?
+        .getattr(intern!(py, "str_"))?
+        .call1((Outcome::Running.name(),))?;
+    template.set_item(k_outcome, running)?;
+    template.set_item(k_code, np_scalar(py, Outcome::Running as u8)?)?;
+    template.set_item(k_success, np_scalar(py, false)?)?;
     if time_limit {
         template.set_item(k_trunc, false)?;
     }
@@ -152,9 +182,9 @@ pub fn step_infos<'py>(
     for (row, &s) in st.chunks_exact(4).zip(steps) {
         let d = template.copy()?;
         for (k, &v) in keys.iter().zip(row) {
-            d.set_item(k, v)?;
+            d.set_item(k, np_scalar(py, v)?)?;
         }
-        d.set_item(k_steps, s)?;
+        d.set_item(k_steps, np_scalar(py, s)?)?;
         dicts.push(d);
     }
     PyList::new(py, dicts)
