@@ -17,6 +17,10 @@ def _no_github_step_summary(monkeypatch):
     monkeypatch.delenv("GITHUB_STEP_SUMMARY", raising=False)
 
 
+# tests/clients/ (the clients suite) runs in its own venv through scripts/test-clients, which
+# sets TRUCK_ENV_CLIENTS=1; the main run leaves it out (its libraries are not installed here).
+collect_ignore = [] if os.environ.get("TRUCK_ENV_CLIENTS") == "1" else ["clients"]
+
 # TRUCK_ENV_NO_DEV_EXTRAS=1 is set only by scripts/test-wheel (the installed wheel on the newest
 # Python with numpy >= 2, where pyfuzzylite, which needs numpy < 2, and Ray are not installed).
 # There, a test module that imports either at module level is reported as skipped with the

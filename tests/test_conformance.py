@@ -39,7 +39,7 @@ def test_registered_spec_tells_the_step_limit():
     assert env.spec.max_episode_steps == 5
     steps, terminated, truncated, info = _run_to_end(env)
     assert (steps, terminated, truncated) == (5, False, True)
-    assert info["outcome"] == "truncated" and info["is_success"] is False
+    assert info["outcome"] == "truncated" and bool(info["is_success"]) is False
 
 
 @pytest.mark.parametrize("limit", [3, 1000, 2000])
@@ -55,7 +55,7 @@ def test_gym_make_limit_is_the_envs_own_truncation(limit):
             break
     if info["outcome"] == "truncated":
         assert steps == limit and truncated and not terminated
-        assert info["is_success"] is False
+        assert bool(info["is_success"]) is False
     else:  # an episode that ends by itself ends the same way whatever the limit
         assert steps < limit and terminated
     # Without the wrapper the env's own limit is the same number.

@@ -112,7 +112,7 @@ def test_straight_back_docks_with_success_and_bonus():
         if term or trunc:
             break
     assert term and not trunc
-    assert info["outcome"] == "docked" and info["is_success"] is True
+    assert info["outcome"] == "docked" and bool(info["is_success"]) is True
     assert info["y"] == 0.0 and steps == 21
     # Shaping telescopes: return = phi(dock) - phi(start) + 10 = 0 + 0.205 + 10.
     assert abs(total - (10 + 0.205)) < 1e-9
@@ -125,7 +125,7 @@ def test_jackknife_ends_the_episode_without_success():
         _, r, term, trunc, info = env.step(np.ones(1, np.float32))
         if term:
             break
-    assert info["outcome"] == "jackknifed" and info["is_success"] is False
+    assert info["outcome"] == "jackknifed" and bool(info["is_success"]) is False
 
 
 def test_truncation_at_the_step_limit():
@@ -134,7 +134,7 @@ def test_truncation_at_the_step_limit():
     for _ in range(3):
         _, _, term, trunc, info = env.step(np.zeros(1, np.float32))
     assert trunc and not term and info["outcome"] == "truncated" and info["steps"] == 3
-    assert info["is_success"] is False
+    assert bool(info["is_success"]) is False
     # Gymnasium's own TimeLimit from make() truncates too.
     env = gym.make(truck_env.ENV_ID, max_episode_steps=7)
     env.reset(options={"state": (0.0, 200.0, 0.0, 0.0)})

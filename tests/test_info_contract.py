@@ -16,7 +16,7 @@ KEYS = ["x", "y", "alpha", "beta", "steps", "outcome", "outcome_code", "is_succe
 RIG = ["v", "cab_length", "trailer_length"]
 TYPES = {
     "x": np.float64, "y": np.float64, "alpha": np.float64, "beta": np.float64,
-    "steps": np.int64, "outcome": np.str_, "outcome_code": np.uint8, "is_success": np.bool_,
+    "steps": np.int64, "outcome": str, "outcome_code": np.uint8, "is_success": np.ndarray,
     "v": np.float64, "cab_length": np.float64, "trailer_length": np.float64,
 }  # fmt: skip
 RANDOMIZE = {"v": (0.8, 1.0), "trailer_length": (6.0, 9.0)}
@@ -30,9 +30,11 @@ def _check(info, keys):
     assert list(info) == keys
     for k, v in info.items():
         assert type(v) is TYPES[k], (k, type(v))
-        assert np.asarray(v).dtype.kind in "fiub" or k == "outcome"
-    assert OUTCOMES[info["outcome_code"]] == info["outcome"]
-    assert info["is_success"] == (info["outcome"] == "docked")
+        assert k == "outcome" or np.asarray(v).dtype.kind in "fiub"
+    assert info["is_success"].shape == () and info["is_success"].dtype == bool
+    assert bool(info["is_success"]) == (info["outcome_code"] == OUTCOME_CODES["docked"])
+    if "outcome" in info:
+        assert OUTCOMES[info["outcome_code"]] == info["outcome"]
 
 
 @pytest.mark.parametrize("randomize", [None, RANDOMIZE])
@@ -44,7 +46,7 @@ def test_single_env_has_the_same_keys_at_every_step(randomize, start):
     _, info = env.reset(seed=2, options=options)
     _check(info, keys)
     assert info["outcome"] == "running" and info["outcome_code"] == 0 and info["steps"] == 0
-    assert info["is_success"] is np.False_
+    assert bool(info["is_success"]) is False
     seen = []
     for _ in range(60):
         _, _, term, trunc, info = env.step(np.zeros(1, np.float32))
@@ -56,9 +58,20 @@ def test_single_env_has_the_same_keys_at_every_step(randomize, start):
     assert all(o == "running" for o in seen[:-1])
     want = {DOCKS: "docked", MISSES: "missed", None: "truncated"}[start]
     assert seen[-1] == want and info["outcome_code"] == OUTCOME_CODES[want]
-    assert info["is_success"] is (np.True_ if want == "docked" else np.False_)
-    # The readable string stays a str: equality, formatting and JSON as before.
-    assert isinstance(info["outcome"], str) and f"{info['outcome']}" == want
+    assert bool(info["is_success"]) is (want == "docked")
+
+
+def test_outcome_name_false_leaves_only_numbers():
+    env = TruckTrailerEnv(outcome_name=False, max_episode_steps=3)
+    infos = [env.reset(seed=0)[1]] + [env.step(np.zeros(1, np.float32))[4] for _ in range(3)]
+    keys = [k for k in KEYS if k != "outcome"]
+    for info in infos:
+        _check(info, keys)
+    assert infos[-1]["outcome_code"] == OUTCOME_CODES["truncated"]
+    vec = TruckTrailerVectorEnv(2, outcome_name=False)
+    assert "outcome" not in vec.reset(seed=0)[1] and "_outcome" not in vec.reset(seed=0)[1]
+    with pytest.raises(TypeError, match="outcome_name must be True or False"):
+        TruckTrailerEnv(outcome_name="no")
 
 
 def test_vector_env_infos_are_sync_vector_envs_with_the_same_keys_every_step():

@@ -67,7 +67,7 @@ def test_terminal_observation_and_time_limit_flag():
     assert done.all()
     for i in range(2):
         assert infos[i]["TimeLimit.truncated"] is True
-        assert infos[i]["is_success"] is False and infos[i]["outcome"] == "truncated"
+        assert bool(infos[i]["is_success"]) is False and infos[i]["outcome"] == "truncated"
         assert infos[i]["terminal_observation"].shape == (4,)
         assert infos[i]["terminal_observation"][1] < first[i][1]
         assert vec.reset_infos[i]["steps"] == 0
@@ -82,7 +82,7 @@ def test_docked_is_success_and_terminated_is_not_time_limit():
     for _ in range(11):
         _, _, done, infos = vec.step(np.zeros((1, 1), np.float32))
     assert done[0]
-    assert infos[0]["is_success"] is True and infos[0]["TimeLimit.truncated"] is False
+    assert bool(infos[0]["is_success"]) is True and infos[0]["TimeLimit.truncated"] is False
 
 
 def test_attrs_methods_and_wrappers():
@@ -151,8 +151,8 @@ def test_single_env_passes_sb3_check_env():
 
 def test_step_infos_are_fresh_dicts_with_the_comprehensions_keys():
     """`_core.step_infos` (the adapter's per-step infos, built in Rust) gives what the Python
-    comprehension it replaced gave: the same keys in the same order, Python floats and ints,
-    one fresh dict per sub-env (a caller may mutate one), and a clear error on a bad shape."""
+    comprehension it replaced gave: the same keys in the same order, the single env's numpy
+    types, one fresh dict per sub-env (a caller may mutate one), and a clear error on a bad shape."""
     from truck_env import _core
 
     rng = np.random.default_rng(3)
@@ -161,11 +161,14 @@ def test_step_infos_are_fresh_dicts_with_the_comprehensions_keys():
     x, y, alpha, beta = state.T.tolist()
     want = [
         {"x": a, "y": b, "alpha": c, "beta": d, "steps": s, "outcome": "running",
-         "TimeLimit.truncated": False}
+         "outcome_code": 0, "is_success": np.array(False), "TimeLimit.truncated": False}
         for a, b, c, d, s in zip(x, y, alpha, beta, steps.tolist(), strict=True)
     ]  # fmt: skip
     assert got == want and [list(d) for d in got] == [list(d) for d in want]
-    assert all(type(d["x"]) is float and type(d["steps"]) is int for d in got)
+    # The single env's info types (its ## Info), so the adapter matches a DummyVecEnv of it.
+    assert all(type(d["x"]) is np.float64 and type(d["steps"]) is np.int64 for d in got)
+    assert all(type(d["outcome_code"]) is np.uint8 for d in got)
+    assert len({id(d["is_success"]) for d in got}) == 5  # fresh 0-d arrays
     assert "TimeLimit.truncated" not in _core.step_infos(state, steps, False)[0]
     got[0]["outcome"] = "docked"
     assert got[1]["outcome"] == "running" and len({id(d) for d in got}) == 5

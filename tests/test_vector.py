@@ -171,7 +171,7 @@ def test_next_step_semantics():
     vec.reset(seed=1)
     for _ in range(2):
         _, _, term, trunc, info = vec.step(np.zeros((2, 1)))
-        assert not trunc.any() and "is_success" not in info
+        assert not trunc.any() and not info["is_success"].any()  # the key is in every step
     _, rew, term, trunc, info = vec.step(np.zeros((2, 1)))
     assert trunc.all() and not term.any()
     assert list(info["outcome"]) == ["truncated"] * 2
@@ -392,7 +392,7 @@ def test_step_infos_are_fresh_and_kept_references_do_not_change(autoreset):
                 assert (names[i] == "truncated") == (trunc[i] and not term[i])
                 seen.add(names[i])
         else:
-            assert "is_success" not in info and "final_info" not in info
+            assert not info["is_success"].any() and "final_info" not in info
         kept.append((out, pickle.dumps(out)))
     assert ends > n and "truncated" in seen and len(seen) >= 2
     for out, blob in kept:

@@ -41,9 +41,6 @@ OUTCOMES: tuple[str, ...] = tuple(_core.OUTCOMES)
 #: ``info["outcome_code"]`` of each outcome name: its index in ``OUTCOMES``, a ``numpy.uint8``
 #: (the core's outcome codes), so ``OUTCOMES[info["outcome_code"]] == info["outcome"]``.
 OUTCOME_CODES: dict[str, np.uint8] = {name: np.uint8(i) for i, name in enumerate(OUTCOMES)}
-#: ``info["outcome"]`` of each outcome name: the name as a ``numpy.str_`` (a ``str`` with a
-#: dtype, as TorchRL's info readers need).
-OUTCOME_NAMES: dict[str, np.str_] = {name: np.str_(name) for name in OUTCOMES}
 MAX_ALPHA_DEG = 180.0  # alpha is wrapped to (-180, 180]
 
 
@@ -200,6 +197,13 @@ def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise ValueError(f"unknown {name} {value!r}: allowed {', '.join(map(repr, allowed))}")
     return value
+
+
+def as_flag(name: str, value: Any) -> bool:
+    """A bool argument (numpy's bool too); anything else raises ``TypeError`` naming it."""
+    if not isinstance(value, bool | np.bool_):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def make_config(

@@ -16,10 +16,10 @@ from truck_env.config import (
     DEFAULT_MAX_EPISODE_STEPS,
     OBS_BOUND,
     OUTCOME_CODES,
-    OUTCOME_NAMES,
     Params,
     _choice,
     as_action,
+    as_flag,
     config_from,
     info_params,
     parse_start,
@@ -130,17 +130,18 @@ class TruckTrailerEnv(gym.Env):
     ## Info
 
     ``reset`` and every ``step`` return an ``info`` dict with the same keys (Minari's
-    ``DataCollector(record_infos=True)`` needs that), each value a numpy scalar (TorchRL's
-    ``GymEnv`` and ``auto_register_info_dict`` read each value's dtype):
+    ``DataCollector(record_infos=True)`` needs that), each value but ``outcome`` a numpy
+    value with a dtype (TorchRL's ``GymEnv`` and ``auto_register_info_dict`` read each
+    value's dtype):
 
     | key | dtype | what it is |
     |-----|-------|------------|
     | ``x``, ``y`` | float64 | the trailer's rear (at the end: the dock-line crossing) |
     | ``alpha``, ``beta`` | float64 | trailer heading, cab angle; degrees |
     | ``steps`` | int64 | steps taken in this episode (0 at reset) |
-    | ``outcome`` | str_ | ``"running"`` until the episode ends, then how it ended |
+    | ``outcome`` | str | ``"running"`` until the episode ends, then how it ended |
     | ``outcome_code`` | uint8 | the outcome's index in ``truck_env.config.OUTCOMES`` |
-    | ``is_success`` | bool_ | True on the step that docks, else False (reset included) |
+    | ``is_success`` | bool, 0-d | True on the step that docks, else False (reset included) |
     | ``v``, ``cab_length``, ``trailer_length`` | float64 | only with ``randomize``: the rig |
 
     The state is the true, noise-free one. The outcomes and their codes: 0 ``running``, 1
@@ -149,10 +150,14 @@ class TruckTrailerEnv(gym.Env):
     Stable-Baselines3's key (``EvalCallback`` and ``Monitor`` read it at episode ends). With
     ``randomize`` the rig keys are in every info of the episode, reset included.
 
-    ``outcome`` is a ``numpy.str_``, a ``str`` subclass (``info["outcome"] == "docked"``,
-    ``json.dumps`` and formatting work as with ``str``). The vector env's infos carry the same
-    keys as arrays (see ``TruckTrailerVectorEnv``); the Stable-Baselines3 adapter's are these
-    dicts, plus SB3's own keys.
+    ``is_success`` is a 0-d bool array (``np.array(True)``), not a numpy bool scalar:
+    ``bool(info["is_success"])`` and ``if info["is_success"]:`` work as for a bool, and
+    Gymnasium's ``SyncVectorEnv`` batches it into a bool array (a ``numpy.bool_`` would make an
+    object array). ``outcome`` is the readable name, a ``str``; TorchRL's info readers take
+    numbers only (a string gets a float spec and ``check_env_specs`` fails), so
+    ``outcome_name=False`` leaves it out and ``outcome_code`` alone says the outcome. The
+    vector env's infos carry the same keys as arrays (see ``TruckTrailerVectorEnv``); the
+    Stable-Baselines3 adapter's are these dicts, plus SB3's own keys.
 
     ## Arguments
 
@@ -197,6 +202,8 @@ class TruckTrailerEnv(gym.Env):
       finite and ``> 0``.
     - ``render_mode``: ``None``, ``"rgb_array"`` (headless, numpy) or ``"human"`` (pygame-ce,
       the ``render`` extra).
+    - ``outcome_name``: True (default): ``info`` has the readable ``outcome``; False: it is
+      left out, so every info value is numeric (for TorchRL, see Info).
     - ``flc_c``: the inner loop of ``setpoint`` and ``residual`` modes: ``None`` (the shipped
       FLC_C), a ``truck_env.fuzzy.FuzzyController``, an FLL path or FLL text (one input, one
       output).
@@ -227,9 +234,11 @@ class TruckTrailerEnv(gym.Env):
         randomize: Mapping[str, Any] | None = None,
         obs_noise: Any = None,
         steer_rate: float | None = None,
+        outcome_name: bool = True,
     ):
         if render_mode is not None:
             _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
+        self._outcome_name = as_flag("outcome_name", outcome_name)
         self._spec = None
         self._kwargs = task_kwargs(
             action_mode=action_mode,
@@ -247,6 +256,7 @@ class TruckTrailerEnv(gym.Env):
             steer_rate=steer_rate,
         )
         self._kwargs["render_mode"] = render_mode
+        self._kwargs["outcome_name"] = self._outcome_name
         self.action_mode = action_mode
         self.render_mode = render_mode
         self._build()
@@ -303,9 +313,11 @@ class TruckTrailerEnv(gym.Env):
             "x": np.float64(x), "y": np.float64(y),
             "alpha": np.float64(alpha), "beta": np.float64(beta),
             "steps": np.int64(self._core.steps),
-            "outcome": OUTCOME_NAMES[outcome], "outcome_code": OUTCOME_CODES[outcome],
-            "is_success": np.True_ if outcome == "docked" else np.False_,
+            "outcome": outcome, "outcome_code": OUTCOME_CODES[outcome],
+            "is_success": np.array(outcome == "docked"),
         }  # fmt: skip
+        if not self._outcome_name:
+            del info["outcome"]
         if self._randomized:
             info.update(info_params(self._core.params()))
         return info

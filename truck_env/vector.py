@@ -27,6 +27,7 @@ from truck_env.config import (
     OUTCOMES,
     Params,
     _choice,
+    as_flag,
     config_from,
     parse_start,
     parse_state,
@@ -282,8 +283,8 @@ class TruckTrailerVectorEnv(VectorEnv):
     AutoresetMode.DISABLED})``), then every argument of
     ``TruckTrailerEnv`` (``action_mode``, ``dynamics``, ``params``, ``tolerance``, ``tol_x``,
     ``tol_alpha``, ``max_episode_steps``, ``y_max``, ``render_mode``, ``flc_c``, and the
-    options ``start``, ``randomize``, ``obs_noise``, ``steer_rate``), with the same meaning
-    and validation.
+    options ``start``, ``randomize``, ``obs_noise``, ``steer_rate``, and ``outcome_name``), with
+    the same meaning and validation.
 
     ## Options
 
@@ -330,7 +331,8 @@ class TruckTrailerVectorEnv(VectorEnv):
     A dict of arrays, each with its boolean mask ``_key``, as ``SyncVectorEnv`` builds them
     from ``TruckTrailerEnv``'s infos (see its ## Info): the same keys in every step and reset,
     each for every sub-env (masks all true): ``x``, ``y``, ``alpha``, ``beta`` (float64,
-    degrees), ``steps`` (int64), ``outcome`` (object array of names), ``outcome_code`` (uint8,
+    degrees), ``steps`` (int64), ``outcome`` (object array of names; left out, in
+    ``final_info`` too, with ``outcome_name=False``), ``outcome_code`` (uint8,
     the names' indices in ``truck_env.config.OUTCOMES``), ``is_success`` (bool: the sub-envs
     that docked in this step); with ``randomize``, ``v``, ``cab_length`` and
     ``trailer_length`` (float64, each sub-env's rig in its current episode; in ``final_info``
@@ -393,8 +395,10 @@ class TruckTrailerVectorEnv(VectorEnv):
         randomize: Mapping[str, Any] | None = None,
         obs_noise: Any = None,
         steer_rate: float | None = None,
+        outcome_name: bool = True,
     ):
         self._spec = None
+        self._outcome_name = as_flag("outcome_name", outcome_name)
         autoreset = _autoreset_mode(autoreset_mode)
         if render_mode is not None:
             _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
@@ -402,7 +406,12 @@ class TruckTrailerVectorEnv(VectorEnv):
             num_envs, autoreset, action_mode, dynamics, params, tolerance, tol_x, tol_alpha,
             max_episode_steps, y_max, flc_c, start, randomize, obs_noise, steer_rate,
         )  # fmt: skip
-        self._kwargs = dict(self._c.kwargs, render_mode=render_mode, autoreset_mode=autoreset)
+        self._kwargs = dict(
+            self._c.kwargs,
+            render_mode=render_mode,
+            autoreset_mode=autoreset,
+            outcome_name=self._outcome_name,
+        )
         self.metadata = {**type(self).metadata, "autoreset_mode": autoreset}
         self.num_envs = self._c.n
         self.action_mode = action_mode
@@ -464,6 +473,8 @@ class TruckTrailerVectorEnv(VectorEnv):
             "steps": steps, "_steps": m, "outcome": outcome, "_outcome": m,
             "outcome_code": codes, "_outcome_code": m, "is_success": success, "_is_success": m,
         }  # fmt: skip
+        if not self._outcome_name:
+            del infos["outcome"], infos["_outcome"]
         if self._c.randomized:
             p = self._c.params().T
             infos.update({
@@ -534,6 +545,8 @@ class TruckTrailerVectorEnv(VectorEnv):
             "outcome_code": codes, "_outcome_code": mask, "is_success": success,
             "_is_success": mask,
         }  # fmt: skip
+        if not self._outcome_name:
+            del final_info["outcome"], final_info["_outcome"]
         if params is not None:
             p = np.zeros((3, self._c.n), dtype=np.float64)
             p[:, idx] = params[idx].T

@@ -23,10 +23,10 @@ except ImportError as e:  # pragma: no cover - exercised only without SB3
 from truck_env import _core
 from truck_env.config import (
     OBS_BOUND,
-    OUTCOME_NAMES,
     OUTCOMES,
     Params,
     _choice,
+    as_flag,
     info_params,
     parse_start,
     parse_state,
@@ -147,15 +147,17 @@ class TruckTrailerVecEnv(VecEnv):
         randomize: Mapping[str, Any] | None = None,
         obs_noise: Any = None,
         steer_rate: float | None = None,
+        outcome_name: bool = True,
     ):
         if render_mode is not None:
             _choice("render_mode", render_mode, ("rgb_array",))
+        self._outcome_name = as_flag("outcome_name", outcome_name)
         self._c = Core(
             num_envs, AutoresetMode.SAME_STEP, action_mode, dynamics, params, tolerance,
             tol_x, tol_alpha, max_episode_steps, y_max, flc_c, start, randomize, obs_noise,
             steer_rate,
         )  # fmt: skip
-        self._kwargs = dict(self._c.kwargs, render_mode=render_mode)
+        self._kwargs = dict(self._c.kwargs, render_mode=render_mode, outcome_name=outcome_name)
         self.action_mode = action_mode
         self.config = self._c.config
         self.render_mode = render_mode
@@ -214,7 +216,7 @@ class TruckTrailerVecEnv(VecEnv):
             start = boxes[0]
         obs, state, steps = c.reset(states, start)
         # One dict per sub-env, made in Rust (a Python comprehension was half of a step).
-        self.reset_infos = _core.step_infos(state, steps, False)
+        self.reset_infos = _core.step_infos(state, steps, False, self._outcome_name)
         if c.randomized:
             for info, p in zip(self.reset_infos, c.params().tolist(), strict=True):
                 info.update(info_params(p))
@@ -235,7 +237,8 @@ class TruckTrailerVecEnv(VecEnv):
             actions
         )
         dones = terminated | truncated
-        infos = _core.step_infos(state, steps, True)  # as in reset, with TimeLimit.truncated
+        # As in reset, with TimeLimit.truncated.
+        infos = _core.step_infos(state, steps, True, self._outcome_name)
         if before is not None:
             for info, p in zip(infos, c.params().tolist(), strict=True):
                 info.update(info_params(p))
@@ -247,11 +250,13 @@ class TruckTrailerVecEnv(VecEnv):
             code = codes[i]
             infos[i] = {
                 "x": x, "y": y, "alpha": a, "beta": b,
-                "steps": fsn[i], "outcome": OUTCOME_NAMES[OUTCOMES[code]], "outcome_code": code,
-                "is_success": np.True_ if code == DOCKED else np.False_,
+                "steps": fsn[i], "outcome": OUTCOMES[code], "outcome_code": code,
+                "is_success": np.array(code == DOCKED),
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
                 "terminal_observation": fo[i].copy(),
             }  # fmt: skip
+            if not self._outcome_name:
+                del infos[i]["outcome"]
             if before is not None:
                 infos[i].update(info_params(before[i]))
         return obs, rewards.astype(np.float32), dones, infos

@@ -4,7 +4,7 @@
 //! info dict per sub-env and step (half of its step at 64 envs when built in Python).
 
 use numpy::{
-    PyArray1, PyArrayDescrMethods, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyArray0, PyArray1, PyArrayDescrMethods, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyUntypedArrayMethods,
 };
 use pyo3::exceptions::PyValueError;
@@ -124,18 +124,20 @@ fn np_scalar<'py, T: numpy::Element + Copy>(py: Python<'py>, v: T) -> PyResult<B
 
 /// The SB3 adapter's infos of a step (or a reset): one fresh dict per row, `{"x", "y",
 /// "alpha", "beta"}` from row `i` of `state` (degrees), `"steps": steps[i]`, `"outcome":
-/// "running"`, `"outcome_code": 0`, `"is_success": False` and, with `time_limit`,
-/// `"TimeLimit.truncated": False`, keys in that order, the values numpy scalars as
-/// `TruckTrailerEnv`'s info holds them (`numpy.float64`, `numpy.int64`, `numpy.str_`,
-/// `numpy.uint8`, `numpy.bool_`; `TimeLimit.truncated` a Python bool, as SB3 sets it); the
-/// caller replaces the dicts of the sub-envs whose episode ended. The same dicts as the
-/// single env's infos in a `DummyVecEnv` (`tests/test_sb3_vec.py`).
+/// "running"` (left out without `outcome_name`), `"outcome_code": 0`, `"is_success": False`
+/// and, with `time_limit`, `"TimeLimit.truncated": False`, keys in that order, the values as
+/// `TruckTrailerEnv`'s info holds them (`numpy.float64`, `numpy.int64`, `str`, `numpy.uint8`,
+/// a fresh 0-d bool array; `TimeLimit.truncated` a Python bool, as SB3 sets it); the caller
+/// replaces the dicts of the sub-envs whose episode ended. The same dicts as the single env's
+/// infos in a `DummyVecEnv` (`tests/test_sb3_vec.py`).
 #[pyfunction]
+#[pyo3(signature = (state, steps, time_limit, outcome_name = true))]
 pub fn step_infos<'py>(
     py: Python<'py>,
     state: PyReadonlyArray2<'py, f64>,
     steps: PyReadonlyArray1<'py, i64>,
     time_limit: bool,
+    outcome_name: bool,
 ) -> PyResult<Bound<'py, PyList>> {
     let n = steps.len();
     if state.shape() != [n, 4] {
@@ -168,13 +170,14 @@ pub fn step_infos<'py>(
         template.set_item(k, 0.0)?;
     }
     template.set_item(k_steps, 0)?;
-    let running = py
-        .import(intern!(py, "numpy"))?
-        .getattr(intern!(py, "str_"))?
-        .call1((Outcome::Running.name(),))?;
-    template.set_item(k_outcome, running)?;
+    if outcome_name {
+        template.set_item(
+            k_outcome,
+            pyo3::types::PyString::intern(py, Outcome::Running.name()),
+        )?;
+    }
     template.set_item(k_code, np_scalar(py, Outcome::Running as u8)?)?;
-    template.set_item(k_success, np_scalar(py, false)?)?;
+    template.set_item(k_success, false)?;
     if time_limit {
         template.set_item(k_trunc, false)?;
     }
@@ -185,6 +188,8 @@ pub fn step_infos<'py>(
             d.set_item(k, np_scalar(py, v)?)?;
         }
         d.set_item(k_steps, np_scalar(py, s)?)?;
+        // A fresh 0-d array per dict (the caller may write into it).
+        d.set_item(k_success, PyArray0::<bool>::zeros(py, [], false))?;
         dicts.push(d);
     }
     PyList::new(py, dicts)

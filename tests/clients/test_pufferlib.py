@@ -1,0 +1,25 @@
+"""PufferLib: its Gymnasium emulation (``pufferlib.emulation.GymnasiumPufferEnv``), which
+flattens the spaces into PufferLib's arrays and keeps the env's infos."""
+
+import gymnasium as gym
+import numpy as np
+import pufferlib.emulation
+from conftest import ENV_ID
+
+
+def test_gymnasium_emulation():
+    env = pufferlib.emulation.GymnasiumPufferEnv(
+        env_creator=lambda: gym.make(ENV_ID, max_episode_steps=30)
+    )
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (4,)
+    ends, seen = 0, []
+    for _ in range(300):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert obs.shape == (4,) and np.isfinite(reward)
+        if terminated or truncated:
+            ends += 1
+            seen.append(info)
+            obs, info = env.reset()
+    assert ends >= 9
+    env.close()
