@@ -152,7 +152,8 @@ def test_single_env_passes_sb3_check_env():
 def test_step_infos_are_fresh_dicts_with_the_comprehensions_keys():
     """`_core.step_infos` (the adapter's per-step infos, built in Rust) gives what the Python
     comprehension it replaced gave: the same keys in the same order, the single env's numpy
-    types, one fresh dict per sub-env (a caller may mutate one), and a clear error on a bad shape."""
+    types, one fresh dict per sub-env (a caller may mutate one), and a clear error on a bad
+    shape."""
     from truck_env import _core
 
     rng = np.random.default_rng(3)

@@ -20,9 +20,10 @@ def test_record_infos_create_load_and_recover():
     dataset = env.create_dataset(
         dataset_id="truck_env/random-v0", algorithm_name="random", author="truck-env tests"
     )
-    assert dataset.total_episodes == episodes >= 7
+    # The episodes that ended, and the one still running when the dataset was made.
+    assert dataset.total_episodes == episodes + 1 and episodes >= 7
     loaded = minari.load_dataset("truck_env/random-v0")
-    assert loaded.total_episodes == episodes and loaded.total_steps >= 280
+    assert loaded.total_episodes == episodes + 1 and loaded.total_steps == 300
     for ep in loaded.iterate_episodes():
         n = len(ep.actions)
         assert ep.observations.shape == (n + 1, 4)

@@ -12,14 +12,15 @@ def test_gymnasium_emulation():
         env_creator=lambda: gym.make(ENV_ID, max_episode_steps=30)
     )
     obs, info = env.reset(seed=0)
-    assert obs.shape == (4,)
-    ends, seen = 0, []
+    # One agent: PufferLib's arrays have a leading agent axis.
+    assert obs.shape == (1, 4) and env.single_observation_space.shape == (4,)
+    ends = 0
     for _ in range(300):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-        assert obs.shape == (4,) and np.isfinite(reward)
+        assert obs.shape == (1, 4) and np.isfinite(reward)
         if terminated or truncated:
             ends += 1
-            seen.append(info)
+            assert info["outcome"] != "running" and info["steps"] <= 30
             obs, info = env.reset()
     assert ends >= 9
     env.close()

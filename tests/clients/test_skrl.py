@@ -17,7 +17,10 @@ def _run(env, n):
         actions = torch.rand((n, 1)) * 2 - 1
         obs, reward, terminated, truncated, info = env.step(actions)
         assert obs.shape == (n, 4) and reward.shape == (n, 1)
-        ends += int((terminated | truncated).sum())
+        done = terminated | truncated
+        ends += int(done.sum())
+        if n == 1 and done.any():  # as skrl's trainers do: a single env is reset by hand
+            obs, info = env.reset()
     env.close()
     return ends
 

@@ -23,5 +23,5 @@ def test_short_ppo():
     ).build()
     result = experiment.run()
     stats = result.trainer_result
-    assert stats is not None and stats.gradient_step > 0
+    assert stats is not None and stats.update_step > 0
     assert stats.train_step >= 400

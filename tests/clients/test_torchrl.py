@@ -5,21 +5,22 @@ TorchRL's info readers need every info value to have a dtype and be numeric, hen
 import gymnasium as gym
 import torch
 from conftest import ENV_ID
-from torchrl.collectors import SyncDataCollector
+from torchrl.collectors import Collector
 from torchrl.envs import GymEnv, GymWrapper, check_env_specs
 
 KW = dict(outcome_name=False, max_episode_steps=40)
 
 
-def _check_infos(td):
+def _check_infos(td, ended_outcomes=True):
     nxt = td["next"]
     for key in ("x", "y", "alpha", "beta", "steps", "outcome_code", "is_success"):
         assert key in nxt.keys(), key
     assert nxt["outcome_code"].dtype == torch.uint8 and nxt["is_success"].dtype == torch.bool
     done = nxt["done"].squeeze(-1)
     assert done.any()  # episodes of 40 steps at most ended within the rollout
-    # Where an episode ended its outcome code is not 0 (running); elsewhere it is.
-    assert (nxt["outcome_code"][done] > 0).all() and (nxt["outcome_code"][~done] == 0).all()
+    assert (nxt["outcome_code"][~done] == 0).all()
+    if ended_outcomes:  # the ended episodes' infos (TorchRL swaps SAME_STEP's final_info in)
+        assert (nxt["outcome_code"][done] > 0).all() and (nxt["steps"][done] > 0).all()
 
 
 def test_gym_env_single_with_auto_registered_infos():
@@ -31,11 +32,14 @@ def test_gym_env_single_with_auto_registered_infos():
 
 
 def test_gym_env_num_envs():
-    env = GymEnv(ENV_ID, num_envs=4, **KW)
+    # num_envs: an AsyncVectorEnv whose spawned workers make the env by its id; the
+    # "module:id" form (Gymnasium's) imports truck_env there first.
+    env = GymEnv(f"truck_env:{ENV_ID}", num_envs=4, **KW)
     check_env_specs(env)
     td = env.rollout(100, break_when_any_done=False)
     assert td.batch_size == torch.Size([4, 100])
-    _check_infos(td)
+    # Here TorchRL's NEXT_STEP handling gives the new episode's (reset) info at a done step.
+    _check_infos(td, ended_outcomes=False)
 
 
 def test_gym_wrapper_over_make_vec_same_step():
@@ -47,9 +51,9 @@ def test_gym_wrapper_over_make_vec_same_step():
     _check_infos(td)
 
 
-def test_sync_data_collector():
+def test_collector():
     env = GymEnv(ENV_ID, **KW).auto_register_info_dict()
-    collector = SyncDataCollector(env, policy=None, frames_per_batch=100, total_frames=300)
+    collector = Collector(env, policy=None, frames_per_batch=100, total_frames=300)
     frames = 0
     for batch in collector:
         assert batch["next", "observation"].shape[-1] == 4
