@@ -47,11 +47,15 @@ def episode_records(
     (``path_length / straight``, None where straight <= 0), docking_error."""
 
 def step_infos(
-    state: npt.NDArray[np.float64], steps: npt.NDArray[np.int64], time_limit: bool
+    state: npt.NDArray[np.float64],
+    steps: npt.NDArray[np.int64],
+    time_limit: bool,
+    outcome_name: bool = True,
 ) -> list[dict[str, Any]]:
     """The SB3 adapter's infos of a step or a reset, one fresh dict per row of ``state``
-    (``(N, 4)`` degrees): x, y, alpha, beta, steps, outcome ``"running"`` and, with
-    ``time_limit``, ``"TimeLimit.truncated": False``."""
+    (``(N, 4)`` degrees): x, y, alpha, beta, steps, outcome ``"running"`` (with
+    ``outcome_name``), outcome_code 0, is_success False (a 0-d array) and, with
+    ``time_limit``, ``"TimeLimit.truncated": False``; numpy-typed as the single env's."""
 
 class TaskConfig:
     def __init__(
@@ -139,6 +143,8 @@ class Episode:
     def state(self) -> State: ...
     @property
     def steps(self) -> int: ...
+    def info(self, outcome_name: bool, rig: bool) -> dict[str, Any]:
+        """``TruckTrailerEnv``'s info of the current step (its ## Info), numpy-typed."""
     @property
     def outcome(self) -> str: ...
     @property

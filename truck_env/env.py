@@ -15,13 +15,11 @@ from truck_env import _core
 from truck_env.config import (
     DEFAULT_MAX_EPISODE_STEPS,
     OBS_BOUND,
-    OUTCOME_CODES,
     Params,
     _choice,
     as_action,
     as_flag,
     config_from,
-    info_params,
     parse_start,
     parse_state,
     reset_options,
@@ -305,22 +303,10 @@ class TruckTrailerEnv(gym.Env):
     def spec(self, value) -> None:
         self._spec = value
 
-    def _info(self, outcome: str) -> dict[str, Any]:
+    def _info(self) -> dict[str, Any]:
         """The step's ``info`` (see ## Info): the same keys at every step and reset, each a
         numpy scalar."""
-        x, y, alpha, beta = self._core.state()
-        info: dict[str, Any] = {
-            "x": np.float64(x), "y": np.float64(y),
-            "alpha": np.float64(alpha), "beta": np.float64(beta),
-            "steps": np.int64(self._core.steps),
-            "outcome": outcome, "outcome_code": OUTCOME_CODES[outcome],
-            "is_success": np.array(outcome == "docked"),
-        }  # fmt: skip
-        if not self._outcome_name:
-            del info["outcome"]
-        if self._randomized:
-            info.update(info_params(self._core.params()))
-        return info
+        return self._core.info(self._outcome_name, self._randomized)  # made in Rust
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -334,11 +320,11 @@ class TruckTrailerEnv(gym.Env):
         obs = self._core.reset(state, start)
         if self.render_mode == "human":
             self.render()
-        return obs, self._info("running")
+        return obs, self._info()
 
     def step(self, action):
-        obs, reward, terminated, truncated, outcome = self._core.step(as_action(action))
-        info = self._info(outcome)
+        obs, reward, terminated, truncated, _ = self._core.step(as_action(action))
+        info = self._info()
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info

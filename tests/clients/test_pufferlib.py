@@ -3,11 +3,14 @@ flattens the spaces into PufferLib's arrays and keeps the env's infos."""
 
 import gymnasium as gym
 import numpy as np
-import pufferlib.emulation
 from conftest import ENV_ID
 
 
 def test_gymnasium_emulation():
+    # Imported here, in the test's own directory: importing pufferlib puts a symlink named
+    # "resources" into the working directory.
+    import pufferlib.emulation
+
     env = pufferlib.emulation.GymnasiumPufferEnv(
         env_creator=lambda: gym.make(ENV_ID, max_episode_steps=30)
     )

@@ -1,11 +1,13 @@
 //! `Episode`: one rig stepped from Python.
 
-use numpy::{PyArray1, PyArray2};
+use numpy::{PyArray0, PyArray1, PyArray2, PyArrayMethods};
+use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
+use pyo3::types::{PyBytes, PyDict, PyString};
 
 use super::config::PyTaskConfig;
 use super::convert::to_py;
+use super::records::np_scalar;
 use crate::control::{tracker_for, ActionMode};
 use crate::dynamics::Params;
 use crate::dynamics::State;
@@ -154,6 +156,47 @@ impl PyEpisode {
     #[getter]
     fn steps(&self) -> u32 {
         self.ep.steps()
+    }
+
+    /// `TruckTrailerEnv`'s info of the current step (its docstring's ## Info), made here in
+    /// one call (numpy scalars made in Python were a third of a single step): `x`, `y`,
+    /// `alpha`, `beta` (`numpy.float64`, degrees), `steps` (`numpy.int64`), `outcome` (the
+    /// name, with `outcome_name`), `outcome_code` (`numpy.uint8`), `is_success` (a fresh 0-d
+    /// bool array) and, with `rig`, `v`, `cab_length`, `trailer_length` (`numpy.float64`).
+    fn info<'py>(
+        &self,
+        py: Python<'py>,
+        outcome_name: bool,
+        rig: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let [x, y, a, b] = self.ep.state().to_degrees();
+        d.set_item(intern!(py, "x"), np_scalar(py, x)?)?;
+        d.set_item(intern!(py, "y"), np_scalar(py, y)?)?;
+        d.set_item(intern!(py, "alpha"), np_scalar(py, a)?)?;
+        d.set_item(intern!(py, "beta"), np_scalar(py, b)?)?;
+        d.set_item(intern!(py, "steps"), np_scalar(py, self.ep.steps() as i64)?)?;
+        let outcome = self.ep.outcome();
+        if outcome_name {
+            d.set_item(intern!(py, "outcome"), PyString::intern(py, outcome.name()))?;
+        }
+        d.set_item(intern!(py, "outcome_code"), np_scalar(py, outcome as u8)?)?;
+        let success = PyArray0::<bool>::zeros(py, [], false);
+        if outcome == Outcome::Docked {
+            // SAFETY: a new 0-d array that no other code sees yet.
+            unsafe { *success.data() = true };
+        }
+        d.set_item(intern!(py, "is_success"), success)?;
+        if rig {
+            let p = self.ep.params();
+            d.set_item(intern!(py, "v"), np_scalar(py, p.v)?)?;
+            d.set_item(intern!(py, "cab_length"), np_scalar(py, p.cab_length)?)?;
+            d.set_item(
+                intern!(py, "trailer_length"),
+                np_scalar(py, p.trailer_length)?,
+            )?;
+        }
+        Ok(d)
     }
 
     #[getter]

@@ -105,7 +105,10 @@ pub fn episode_records<'py>(
 
 /// A numpy scalar of `v` (`numpy.float64`, `numpy.int64`, `numpy.uint8`, `numpy.bool_`...),
 /// as indexing an array of `T` gives it.
-fn np_scalar<'py, T: numpy::Element + Copy>(py: Python<'py>, v: T) -> PyResult<Bound<'py, PyAny>> {
+pub(super) fn np_scalar<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    v: T,
+) -> PyResult<Bound<'py, PyAny>> {
     let descr = numpy::dtype::<T>(py);
     let mut v = v;
     // SAFETY: `PyArray_Scalar` copies `size_of::<T>()` bytes from `&mut v`, which is a `T`
