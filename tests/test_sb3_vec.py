@@ -169,7 +169,7 @@ def test_step_infos_are_fresh_dicts_with_the_comprehensions_keys():
     # The single env's info types (its ## Info), so the adapter matches a DummyVecEnv of it.
     assert all(type(d["x"]) is np.float64 and type(d["steps"]) is np.int64 for d in got)
     assert all(type(d["outcome_code"]) is np.uint8 for d in got)
-    assert len({id(d["is_success"]) for d in got}) == 5  # fresh 0-d arrays
+    assert not any(d["is_success"].flags.writeable for d in got)  # a shared read-only False
     assert "TimeLimit.truncated" not in _core.step_infos(state, steps, False)[0]
     got[0]["outcome"] = "docked"
     assert got[1]["outcome"] == "running" and len({id(d) for d in got}) == 5

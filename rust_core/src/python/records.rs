@@ -130,7 +130,8 @@ pub(super) fn np_scalar<'py, T: numpy::Element + Copy>(
 /// "running"` (left out without `outcome_name`), `"outcome_code": 0`, `"is_success": False`
 /// and, with `time_limit`, `"TimeLimit.truncated": False`, keys in that order, the values as
 /// `TruckTrailerEnv`'s info holds them (`numpy.float64`, `numpy.int64`, `str`, `numpy.uint8`,
-/// a fresh 0-d bool array; `TimeLimit.truncated` a Python bool, as SB3 sets it); the caller
+/// a 0-d bool array, read-only and shared by the call's dicts; `TimeLimit.truncated` a Python
+/// bool, as SB3 sets it); the caller
 /// replaces the dicts of the sub-envs whose episode ended. The same dicts as the single env's
 /// infos in a `DummyVecEnv` (`tests/test_sb3_vec.py`).
 #[pyfunction]
@@ -180,7 +181,15 @@ pub fn step_infos<'py>(
         )?;
     }
     template.set_item(k_code, np_scalar(py, Outcome::Running as u8)?)?;
-    template.set_item(k_success, false)?;
+    // One read-only 0-d False for every dict of the call (a fresh array per dict was a third
+    // of the adapter's step at 64 envs).
+    let no_success = PyArray0::<bool>::zeros(py, [], false);
+    // SAFETY: a new array no other code sees yet; clearing the writeable flag is how
+    // numpy's `setflags(write=False)` makes it read-only.
+    unsafe {
+        (*no_success.as_array_ptr()).flags &= !numpy::npyffi::flags::NPY_ARRAY_WRITEABLE;
+    }
+    template.set_item(k_success, no_success)?;
     if time_limit {
         template.set_item(k_trunc, false)?;
     }
@@ -191,8 +200,6 @@ pub fn step_infos<'py>(
             d.set_item(k, np_scalar(py, v)?)?;
         }
         d.set_item(k_steps, np_scalar(py, s)?)?;
-        // A fresh 0-d array per dict (the caller may write into it).
-        d.set_item(k_success, PyArray0::<bool>::zeros(py, [], false))?;
         dicts.push(d);
     }
     PyList::new(py, dicts)
