@@ -17,13 +17,12 @@ from truck_env.config import (
     Params,
     TaskSpec,
     as_action,
+    as_flag,
     choice,
-    info_params,
     parse_start,
     parse_state,
     reset_options,
     spec_with_limit,
-    state_info,
 )
 
 
@@ -121,8 +120,40 @@ class TruckTrailerEnv(gym.Env):
     step; the final state is that crossing): **docked** if ``|x| <= tol_x`` and
     ``|alpha| <= tol_alpha``, else **missed**. Terminated as **jackknifed** if ``|beta| > 90``,
     or **out_of_bounds** if ``|x| > 100`` or ``y > y_max``. Truncated (**truncated**) at
-    ``max_episode_steps`` (1000). ``info["outcome"]`` names it; ``info["is_success"]`` is set at
-    the end of every episode.
+    ``max_episode_steps`` (1000). ``info["outcome"]`` names it (``info["outcome_code"]`` is its
+    code) and ``info["is_success"]`` says whether it docked (see Info).
+
+    ## Info
+
+    ``reset`` and every ``step`` return an ``info`` dict with the same keys (Minari's
+    ``DataCollector(record_infos=True)`` needs that), each value but ``outcome`` a numpy
+    value with a dtype (TorchRL's ``GymEnv`` and ``auto_register_info_dict`` read each
+    value's dtype):
+
+    | key | dtype | what it is |
+    |-----|-------|------------|
+    | ``x``, ``y`` | float64 | the trailer's rear (at the end: the dock-line crossing) |
+    | ``alpha``, ``beta`` | float64 | trailer heading, cab angle; degrees |
+    | ``steps`` | int64 | steps taken in this episode (0 at reset) |
+    | ``outcome`` | str | ``"running"`` until the episode ends, then how it ended |
+    | ``outcome_code`` | uint8 | the outcome's index in ``truck_env.config.OUTCOMES`` |
+    | ``is_success`` | bool, 0-d | True on the step that docks, else False (reset included) |
+    | ``v``, ``cab_length``, ``trailer_length`` | float64 | only with ``randomize``: the rig |
+
+    The state is the true, noise-free one. The outcomes and their codes: 0 ``running``, 1
+    ``docked``, 2 ``missed``, 3 ``jackknifed``, 4 ``out_of_bounds``, 5 ``truncated``
+    (``OUTCOMES[info["outcome_code"]] == info["outcome"]``). ``is_success`` is
+    Stable-Baselines3's key (``EvalCallback`` and ``Monitor`` read it at episode ends). With
+    ``randomize`` the rig keys are in every info of the episode, reset included.
+
+    ``is_success`` is a 0-d bool array (``np.array(True)``), not a numpy bool scalar:
+    ``bool(info["is_success"])`` and ``if info["is_success"]:`` work as for a bool, and
+    Gymnasium's ``SyncVectorEnv`` batches it into a bool array (a ``numpy.bool_`` would make an
+    object array). ``outcome`` is the readable name, a ``str``; TorchRL's info readers take
+    numbers only (a string gets a float spec and ``check_env_specs`` fails), so
+    ``outcome_name=False`` leaves it out and ``outcome_code`` alone says the outcome. The
+    vector env's infos carry the same keys as arrays (see ``TruckTrailerVectorEnv``); the
+    Stable-Baselines3 adapter's are these dicts, plus SB3's own keys.
 
     ## Arguments
 
@@ -173,6 +204,8 @@ class TruckTrailerEnv(gym.Env):
       finite and ``> 0``.
     - ``render_mode``: ``None``, ``"rgb_array"`` (headless, numpy) or ``"human"`` (pygame-ce,
       the ``render`` extra).
+    - ``outcome_name``: True (default): ``info`` has the readable ``outcome``; False: it is
+      left out, so every info value is numeric (for TorchRL, see Info).
     - ``flc_c``: the inner loop of ``setpoint`` and ``residual`` modes: ``None`` (the shipped
       FLC_C), a ``truck_env.fuzzy.FuzzyController``, an FLL path or FLL text (one input, one
       output).
@@ -189,9 +222,17 @@ class TruckTrailerEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
-    def __init__(self, task: TaskSpec | None = None, render_mode: str | None = None, **kwargs: Any):
+    def __init__(
+        self,
+        task: TaskSpec | None = None,
+        render_mode: str | None = None,
+        *,
+        outcome_name: bool = True,
+        **kwargs: Any,
+    ):
         if render_mode is not None:
             choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
+        self._outcome_name = as_flag("outcome_name", outcome_name)
         self._spec = None
         #: The task (``truck_env.config.TaskSpec``): ``task``, or the one ``kwargs`` make.
         self.task = TaskSpec.of(task, **kwargs)
@@ -243,13 +284,10 @@ class TruckTrailerEnv(gym.Env):
     def spec(self, value) -> None:
         self._spec = value
 
-    def _info(self, outcome: str) -> dict[str, Any]:
-        info: dict[str, Any] = state_info(self._core.state())
-        info["steps"] = self._core.steps
-        info["outcome"] = outcome
-        if self._randomized:
-            info.update(info_params(self._core.params()))
-        return info
+    def _info(self) -> dict[str, Any]:
+        """The step's ``info`` (see ## Info): the same keys at every step and reset, each a
+        numpy scalar."""
+        return self._core.info(self._outcome_name, self._randomized)  # made in Rust
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -263,13 +301,11 @@ class TruckTrailerEnv(gym.Env):
         obs = self._core.reset(state, start)
         if self.render_mode == "human":
             self.render()
-        return obs, self._info("running")
+        return obs, self._info()
 
     def step(self, action):
-        obs, reward, terminated, truncated, outcome = self._core.step(as_action(action))
-        info = self._info(outcome)
-        if terminated or truncated:
-            info["is_success"] = outcome == "docked"
+        obs, reward, terminated, truncated, _ = self._core.step(as_action(action))
+        info = self._info()
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
@@ -309,6 +345,7 @@ class TruckTrailerEnv(gym.Env):
         return {
             "task": self.task,
             "render_mode": self.render_mode,
+            "outcome_name": self._outcome_name,
             "np_random": self._np_random,
             "np_random_seed": getattr(self, "_np_random_seed", None),
             "core_seeded": self._core_seeded,
@@ -318,7 +355,7 @@ class TruckTrailerEnv(gym.Env):
         }
 
     def __setstate__(self, state):
-        self.__init__(state["task"], state["render_mode"])
+        self.__init__(state["task"], state["render_mode"], outcome_name=state["outcome_name"])
         if state["max_episode_steps"] != self.config.max_episode_steps:
             self._build(state["max_episode_steps"])
         self._np_random = state["np_random"]

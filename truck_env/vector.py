@@ -27,6 +27,7 @@ from truck_env.config import (
     OUTCOMES,
     Params,
     TaskSpec,
+    as_flag,
     choice,
     parse_start,
     parse_state,
@@ -107,6 +108,9 @@ class Core:
         self.started = False
         self.all_true = _readonly(np.ones(n, dtype=np.bool_))
         self.running = _readonly(np.full(n, "running", dtype=object))
+        #: ``outcome_code`` and ``is_success`` of a step in which no episode is over.
+        self.no_codes = _readonly(np.zeros(n, dtype=np.uint8))
+        self.no_success = _readonly(np.zeros(n, dtype=np.bool_))
         self.paths: _Paths | None = None
 
     def track_paths(self) -> None:
@@ -247,7 +251,8 @@ class TruckTrailerVectorEnv(VectorEnv):
     AutoresetMode.DISABLED})``), then every argument of
     ``TruckTrailerEnv``, with the same meaning and validation: the task, a ``TaskSpec``
     (``task``, second positional) or its keyword arguments (``action_mode``, ``dynamics``,
-    ``params``, ..., the options), and ``render_mode``. ``envs.task`` is the task.
+    ``params``, ..., the options), ``render_mode`` and ``outcome_name``. ``envs.task`` is the
+    task.
 
     ## Options
 
@@ -291,15 +296,24 @@ class TruckTrailerVectorEnv(VectorEnv):
 
     ## Infos
 
-    A dict of arrays, each with its boolean mask ``_key``, as ``SyncVectorEnv`` builds them:
-    ``x``, ``y``, ``alpha``, ``beta`` (float64, degrees), ``steps`` (int64) and ``outcome``
-    (object array of names) for every sub-env; with ``randomize``, ``v``, ``cab_length`` and
+    A dict of arrays, each with its boolean mask ``_key``, as ``SyncVectorEnv`` builds them
+    from ``TruckTrailerEnv``'s infos (see its ## Info): the same keys in every step and reset,
+    each for every sub-env (masks all true): ``x``, ``y``, ``alpha``, ``beta`` (float64,
+    degrees), ``steps`` (int64), ``outcome`` (object array of names; left out, in
+    ``final_info`` too, with ``outcome_name=False``), ``outcome_code`` (uint8,
+    the names' indices in ``truck_env.config.OUTCOMES``), ``is_success`` (bool: the sub-envs
+    that docked in this step); with ``randomize``, ``v``, ``cab_length`` and
     ``trailer_length`` (float64, each sub-env's rig in its current episode; in ``final_info``
-    the ended episode's); ``is_success`` (bool) only for sub-envs whose
-    episode ended in this step (the key is absent when none did). Masks that are all true are
-    shared read-only arrays; every other array is new in each step (a reference kept from one
-    step is not changed by later ones), except SAME_STEP's ``outcome``, a shared read-only
-    array of ``"running"``. The names equal ``truck_env.config.OUTCOMES``' strings (compare
+    the ended episode's). In NEXT_STEP a sub-env's outcome is that of the step (its episode's
+    ending in the step that ends it); in SAME_STEP every sub-env is in a running episode (one
+    that ended is already in its next), so ``outcome`` is ``"running"``, ``outcome_code`` 0
+    and ``is_success`` False throughout, and the ended episodes' outcomes are in
+    ``final_info`` (``outcome``, ``outcome_code``, ``is_success``, masked by
+    ``final_info["_outcome"]``). Masks that are all true are shared read-only arrays, and so
+    are the arrays that are the same in every step (SAME_STEP's ``outcome``,
+    ``outcome_code`` and ``is_success``; ``is_success`` in a NEXT_STEP step where no episode
+    ended); every other array is new in each step (a reference kept from one step is not
+    changed by later ones). The names equal ``truck_env.config.OUTCOMES``' strings (compare
     them with ``==``: they need not be the same objects).
 
     ## Rendering
@@ -337,9 +351,12 @@ class TruckTrailerVectorEnv(VectorEnv):
         task: TaskSpec | None = None,
         render_mode: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        *,
+        outcome_name: bool = True,
         **kwargs: Any,
     ):
         self._spec = None
+        self._outcome_name = as_flag("outcome_name", outcome_name)
         autoreset = _autoreset_mode(autoreset_mode)
         if render_mode is not None:
             choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
@@ -398,14 +415,17 @@ class TruckTrailerVectorEnv(VectorEnv):
     def autotune(self, on: bool) -> None:
         self._c.batch.autotune = bool(on)
 
-    def _infos(self, state: np.ndarray, steps: np.ndarray, outcome: np.ndarray) -> dict:
+    def _infos(self, state, steps, outcome, codes, success) -> dict:
         t = state.T
         m = self._c.all_true
         infos = {
             "x": t[0], "_x": m, "y": t[1], "_y": m,
             "alpha": t[2], "_alpha": m, "beta": t[3], "_beta": m,
             "steps": steps, "_steps": m, "outcome": outcome, "_outcome": m,
+            "outcome_code": codes, "_outcome_code": m, "is_success": success, "_is_success": m,
         }  # fmt: skip
+        if not self._outcome_name:
+            del infos["outcome"], infos["_outcome"]
         if self._c.randomized:
             p = self._c.params().T
             infos.update({
@@ -434,7 +454,8 @@ class TruckTrailerVectorEnv(VectorEnv):
         states = _parse_states(opts["state"], c.n) if "state" in opts else None
         start = parse_start(opts["start"], name="options.start") if "start" in opts else None
         obs, state, steps = c.reset(states, start)
-        return obs, self._infos(state, steps, c.running.copy())
+        codes, success = np.zeros(c.n, dtype=np.uint8), np.zeros(c.n, dtype=np.bool_)
+        return obs, self._infos(state, steps, c.running.copy(), codes, success)
 
     def step(self, actions):
         c = self._c
@@ -446,15 +467,15 @@ class TruckTrailerVectorEnv(VectorEnv):
             actions
         )
         if c.same_step:
-            infos = self._infos(state, steps, c.running)
+            # Every sub-env is in a running episode (those that ended, in their next one).
+            infos = self._infos(state, steps, c.running, c.no_codes, c.no_success)
             if n_done:
                 infos.update(self._final(codes, fo, fs, fsn, before))
         else:
-            names, success, ended = c.outcome_infos(codes)
-            infos = self._infos(state, steps, names)
-            if success is not None:
-                infos["is_success"] = success
-                infos["_is_success"] = ended
+            names, success, _ = c.outcome_infos(codes)
+            infos = self._infos(
+                state, steps, names, codes, c.no_success if success is None else success
+            )
         return obs, rewards, terminated, truncated, infos
 
     def _final(self, codes, final_obs_rows, final_state_rows, final_steps_rows, params=None):
@@ -472,8 +493,11 @@ class TruckTrailerVectorEnv(VectorEnv):
             "x": fs[0], "_x": mask, "y": fs[1], "_y": mask,
             "alpha": fs[2], "_alpha": mask, "beta": fs[3], "_beta": mask,
             "steps": final_steps_rows, "_steps": mask, "outcome": names, "_outcome": mask,
-            "is_success": success, "_is_success": mask,
+            "outcome_code": codes, "_outcome_code": mask, "is_success": success,
+            "_is_success": mask,
         }  # fmt: skip
+        if not self._outcome_name:
+            del final_info["outcome"], final_info["_outcome"]
         if params is not None:
             p = np.zeros((3, self._c.n), dtype=np.float64)
             p[:, idx] = params[idx].T
@@ -516,6 +540,7 @@ class TruckTrailerVectorEnv(VectorEnv):
                 "task": self.task,
                 "render_mode": self.render_mode,
                 "autoreset_mode": self.autoreset_mode,
+                "outcome_name": self._outcome_name,
             },
             "np_random": self._np_random,
             "np_random_seed": getattr(self, "_np_random_seed", None),

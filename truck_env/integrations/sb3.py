@@ -26,6 +26,7 @@ from truck_env.config import (
     OUTCOMES,
     Params,
     TaskSpec,
+    as_flag,
     choice,
     info_params,
     parse_start,
@@ -109,9 +110,12 @@ class TruckTrailerVecEnv(VecEnv):
     Episodes reset within the step that ends them: ``infos[i]["terminal_observation"]``
     holds the terminal observation, ``infos[i]["TimeLimit.truncated"]`` is set on every
     step, ``infos[i]["is_success"]`` at episode ends, and ``reset_infos[i]`` is the new
-    episode's info. The constructor takes ``num_envs`` and ``TruckTrailerEnv``'s
-    arguments (the task, a ``TaskSpec`` or its keyword arguments, and ``render_mode``), so
-    ``functools.partial(TruckTrailerVecEnv, ...)`` pickles; ``vec.task`` is the task.
+    episode's info. Every info (and ``reset_infos``) has the keys and numpy scalar types of
+    ``TruckTrailerEnv``'s (see its ## Info: ``is_success`` False until the step that docks,
+    ``outcome_code``). The constructor takes ``num_envs`` and ``TruckTrailerEnv``'s
+    arguments (the task, a ``TaskSpec`` or its keyword arguments, ``render_mode`` and
+    ``outcome_name``), so ``functools.partial(TruckTrailerVecEnv, ...)`` pickles; ``vec.task``
+    is the task.
 
     The options ``start``, ``randomize``, ``obs_noise`` and ``steer_rate`` are
     ``TruckTrailerEnv``'s (see its docstring), per sub-env as there; with ``randomize`` every
@@ -134,10 +138,13 @@ class TruckTrailerVecEnv(VecEnv):
         num_envs: int = 1,
         task: TaskSpec | None = None,
         render_mode: str | None = None,
+        *,
+        outcome_name: bool = True,
         **kwargs: Any,
     ):
         if render_mode is not None:
             choice("render_mode", render_mode, ("rgb_array",))
+        self._outcome_name = as_flag("outcome_name", outcome_name)
         self._c = Core(num_envs, AutoresetMode.SAME_STEP, TaskSpec.of(task, **kwargs))
         #: The task every sub-env runs (``truck_env.config.TaskSpec``).
         self.task = self._c.task
@@ -199,7 +206,7 @@ class TruckTrailerVecEnv(VecEnv):
             start = boxes[0]
         obs, state, steps = c.reset(states, start)
         # One dict per sub-env, made in Rust (a Python comprehension was half of a step).
-        self.reset_infos = _core.step_infos(state, steps, False)
+        self.reset_infos = _core.step_infos(state, steps, False, self._outcome_name)
         if c.randomized:
             for info, p in zip(self.reset_infos, c.params().tolist(), strict=True):
                 info.update(info_params(p))
@@ -220,7 +227,8 @@ class TruckTrailerVecEnv(VecEnv):
             actions
         )
         dones = terminated | truncated
-        infos = _core.step_infos(state, steps, True)  # as in reset, with TimeLimit.truncated
+        # As in reset, with TimeLimit.truncated.
+        infos = _core.step_infos(state, steps, True, self._outcome_name)
         if before is not None:
             for info, p in zip(infos, c.params().tolist(), strict=True):
                 info.update(info_params(p))
@@ -228,15 +236,17 @@ class TruckTrailerVecEnv(VecEnv):
             reset_info = infos[i]
             del reset_info["TimeLimit.truncated"]
             self.reset_infos[i] = reset_info
-            x, y, a, b = fs[i].tolist()
-            code = int(codes[i])
+            x, y, a, b = fs[i]  # numpy scalars, as TruckTrailerEnv's info holds them
+            code = codes[i]
             infos[i] = {
                 "x": x, "y": y, "alpha": a, "beta": b,
-                "steps": int(fsn[i]), "outcome": OUTCOMES[code],
-                "is_success": code == DOCKED,
+                "steps": fsn[i], "outcome": OUTCOMES[code], "outcome_code": code,
+                "is_success": np.array(code == DOCKED),
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
                 "terminal_observation": fo[i].copy(),
             }  # fmt: skip
+            if not self._outcome_name:
+                del infos[i]["outcome"]
             if before is not None:
                 infos[i].update(info_params(before[i]))
         return obs, rewards.astype(np.float32), dones, infos
@@ -286,6 +296,7 @@ class TruckTrailerVecEnv(VecEnv):
                 "num_envs": self.num_envs,
                 "task": self.task,
                 "render_mode": self.render_mode,
+                "outcome_name": self._outcome_name,
             },
             "seeded": self._c.seeded,
             "started": self._c.started,

@@ -3,7 +3,10 @@
 //! a second there); `records_tuple`: the fused runs' arrays; `step_infos`: the SB3 adapter's
 //! info dict per sub-env and step (half of its step at 64 envs when built in Python).
 
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    PyArray0, PyArray1, PyArrayDescrMethods, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::intern;
 use pyo3::prelude::*;
@@ -100,17 +103,45 @@ pub fn episode_records<'py>(
     Ok(out)
 }
 
+/// A numpy scalar of `v` (`numpy.float64`, `numpy.int64`, `numpy.uint8`, `numpy.bool_`...),
+/// as indexing an array of `T` gives it.
+pub(super) fn np_scalar<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    v: T,
+) -> PyResult<Bound<'py, PyAny>> {
+    let descr = numpy::dtype::<T>(py);
+    let mut v = v;
+    // SAFETY: `PyArray_Scalar` copies `size_of::<T>()` bytes from `&mut v`, which is a `T`
+    // of the dtype `descr` describes; it borrows `descr` (does not steal it) and returns a new
+    // reference or null with an exception set.
+    unsafe {
+        let ptr = numpy::npyffi::PY_ARRAY_API.PyArray_Scalar(
+            py,
+            (&mut v as *mut T).cast(),
+            descr.as_dtype_ptr(),
+            std::ptr::null_mut(),
+        );
+        Bound::from_owned_ptr_or_err(py, ptr)
+    }
+}
+
 /// The SB3 adapter's infos of a step (or a reset): one fresh dict per row, `{"x", "y",
 /// "alpha", "beta"}` from row `i` of `state` (degrees), `"steps": steps[i]`, `"outcome":
-/// "running"` and, with `time_limit`, `"TimeLimit.truncated": False`, keys in that order; the
-/// caller replaces the dicts of the sub-envs whose episode ended. The same dicts as the
-/// Python comprehension they replace (`tests/test_sb3_vec.py`).
+/// "running"` (left out without `outcome_name`), `"outcome_code": 0`, `"is_success": False`
+/// and, with `time_limit`, `"TimeLimit.truncated": False`, keys in that order, the values as
+/// `TruckTrailerEnv`'s info holds them (`numpy.float64`, `numpy.int64`, `str`, `numpy.uint8`,
+/// a 0-d bool array, read-only and shared by the call's dicts; `TimeLimit.truncated` a Python
+/// bool, as SB3 sets it); the caller
+/// replaces the dicts of the sub-envs whose episode ended. The same dicts as the single env's
+/// infos in a `DummyVecEnv` (`tests/test_sb3_vec.py`).
 #[pyfunction]
+#[pyo3(signature = (state, steps, time_limit, outcome_name = true))]
 pub fn step_infos<'py>(
     py: Python<'py>,
     state: PyReadonlyArray2<'py, f64>,
     steps: PyReadonlyArray1<'py, i64>,
     time_limit: bool,
+    outcome_name: bool,
 ) -> PyResult<Bound<'py, PyList>> {
     let n = steps.len();
     if state.shape() != [n, 4] {
@@ -128,23 +159,37 @@ pub fn step_infos<'py>(
         intern!(py, "alpha"),
         intern!(py, "beta"),
     ];
-    let (k_steps, k_outcome, k_trunc) = (
+    let (k_steps, k_outcome, k_code, k_success, k_trunc) = (
         intern!(py, "steps"),
         intern!(py, "outcome"),
+        intern!(py, "outcome_code"),
+        intern!(py, "is_success"),
         intern!(py, "TimeLimit.truncated"),
     );
     // Each dict a copy of a template holding every key (CPython copies a small dict's table
-    // in one go), then its five values set in place: no resize of a growing dict, which
-    // made the dicts built key by key no faster than the Python comprehension.
+    // in one go), then its five varying values set in place: no resize of a growing dict,
+    // which made the dicts built key by key no faster than the Python comprehension.
     let template = PyDict::new(py);
     for k in keys {
         template.set_item(k, 0.0)?;
     }
     template.set_item(k_steps, 0)?;
-    template.set_item(
-        k_outcome,
-        pyo3::types::PyString::intern(py, Outcome::Running.name()),
-    )?;
+    if outcome_name {
+        template.set_item(
+            k_outcome,
+            pyo3::types::PyString::intern(py, Outcome::Running.name()),
+        )?;
+    }
+    template.set_item(k_code, np_scalar(py, Outcome::Running as u8)?)?;
+    // One read-only 0-d False for every dict of the call (a fresh array per dict was a third
+    // of the adapter's step at 64 envs).
+    let no_success = PyArray0::<bool>::zeros(py, [], false);
+    // SAFETY: a new array no other code sees yet; clearing the writeable flag is how
+    // numpy's `setflags(write=False)` makes it read-only.
+    unsafe {
+        (*no_success.as_array_ptr()).flags &= !numpy::npyffi::flags::NPY_ARRAY_WRITEABLE;
+    }
+    template.set_item(k_success, no_success)?;
     if time_limit {
         template.set_item(k_trunc, false)?;
     }
@@ -152,9 +197,9 @@ pub fn step_infos<'py>(
     for (row, &s) in st.chunks_exact(4).zip(steps) {
         let d = template.copy()?;
         for (k, &v) in keys.iter().zip(row) {
-            d.set_item(k, v)?;
+            d.set_item(k, np_scalar(py, v)?)?;
         }
-        d.set_item(k_steps, s)?;
+        d.set_item(k_steps, np_scalar(py, s)?)?;
         dicts.push(d);
     }
     PyList::new(py, dicts)
