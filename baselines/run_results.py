@@ -33,18 +33,18 @@ from pathlib import Path
 
 import numpy as np
 
-from truck_env.evaluation import (
+from truck_env.benchmark import (
     Policy,
     compare,
     evaluate,
     load_sb3,
-    machine,
     make_suite,
     resolve_policies,
 )
-from truck_env.evaluation import labels as labels_mod
-from truck_env.evaluation.robust import PERTURBATIONS, robustness
-from truck_env.training.config import load_config, suite_labels
+from truck_env.benchmark import labels as labels_mod
+from truck_env.benchmark.robust import PERTURBATIONS, robustness
+from truck_env.reporting import machine
+from truck_env.training.schema import load_config, suite_labels
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -134,7 +134,7 @@ def run_one(name: str, seed: int, runs: str, timesteps: int | None, scratch: str
     suites, stores ``run.json`` and ``model.zip`` in ``<runs>/<name>-s<seed>/``."""
     import torch
 
-    from truck_env.training.sb3 import train
+    from truck_env.training.sb3_train import train
 
     torch.set_num_threads(1)
     cfg = load_config(HERE / "configs" / f"{name}.toml")
@@ -661,7 +661,7 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
             "## Robustness of the shipped agents",
             "",
             f"`{lab_r}` (= {n_r} --episodes {e_r} --seed {s_r} --tolerance {t_r}) under each "
-            "perturbation of `truck_env.evaluation.robust` (what `truck-env eval --robust` "
+            "perturbation of `truck_env.benchmark.robust` (what `truck-env eval --robust` "
             "runs; noise seed 0): the success rate and its paired change against the same "
             "policy on the nominal rig (`*`: McNemar p < 0.05). The ceiling certifies the "
             "nominal rig only. "

@@ -56,11 +56,11 @@ def test_the_tree_keeps_its_layers(tmp_path):
     [
         # an upward import at module level: the core reaching into the CLI
         ("config.py", "from truck_env.cli import main\n", "truck_env.config -> truck_env.cli"),
-        # inside a function: evaluation calling into training (a cycle between the layers)
+        # inside a function: the benchmark calling into training (a cycle between the layers)
         (
-            "evaluation/stats.py",
-            "def _up():\n    from truck_env.training.sb3 import train\n    return train\n",
-            "truck_env.evaluation.stats -> truck_env.training.sb3",
+            "benchmark/stats.py",
+            "def _up():\n    from truck_env.training.sb3_train import train\n    return train\n",
+            "truck_env.benchmark.stats -> truck_env.training.sb3_train",
         ),
         # between independent siblings of one layer
         ("vector.py", "from truck_env import policies\n", "truck_env.vector -> truck_env.policies"),
@@ -81,15 +81,15 @@ def test_a_bad_import_breaks_the_contract(tmp_path, module, line, edge):
         # within one layer, inside a function: the training config reaching the trainer
         # that imports it (the layers contract cannot see it)
         (
-            "training/config.py",
-            "def _train():\n    from truck_env.training.sb3 import train\n    return train\n",
+            "training/schema.py",
+            "def _train():\n    from truck_env.training.sb3_train import train\n    return train\n",
             "truck_env.training",
         ),
-        # within the core's evaluation folder: the suites calling the runner that runs them
+        # within the benchmark folder: the suites calling the runner that runs them
         (
-            "evaluation/suites.py",
-            "def _run():\n    from truck_env.evaluation import runner\n    return runner\n",
-            "truck_env.evaluation",
+            "benchmark/suites.py",
+            "def _run():\n    from truck_env.benchmark import runner\n    return runner\n",
+            "truck_env.benchmark",
         ),
     ],
 )

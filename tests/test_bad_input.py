@@ -526,7 +526,7 @@ MODEL_IDS = ["missing", "random bytes", "empty", "zip without a model"]
 @pytest.mark.parametrize("case", MODEL_IDS)
 def test_bad_model_file_through_the_loader(tmp_path, case):
     pytest.importorskip("stable_baselines3")
-    from truck_env.evaluation import resolve_policies
+    from truck_env.benchmark import resolve_policies
 
     path, exc, message = _model_cases(tmp_path)[case]
     with pytest.raises(exc, match=message):

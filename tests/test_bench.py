@@ -12,7 +12,7 @@ import pytest
 
 from truck_env import _core
 from truck_env.fuzzy import FuzzyController
-from truck_env.tools import bench
+from truck_env.tools import throughput as bench
 from truck_env.vector import TruckTrailerVectorEnv
 
 

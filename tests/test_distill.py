@@ -5,9 +5,9 @@ iteration."""
 import numpy as np
 import pytest
 
-from truck_env.training.config import load_config
 from truck_env.training.distill import dagger_hyperparams
-from truck_env.training.sb3 import train
+from truck_env.training.sb3_train import train
+from truck_env.training.schema import load_config
 
 pytest.importorskip("stable_baselines3")
 
@@ -109,7 +109,7 @@ def test_budget_is_checked_and_scaled(tmp_path):
 
 
 def test_dagger_loads_as_ppo_in_the_evaluator(tmp_path):
-    from truck_env.evaluation import load_sb3
+    from truck_env.benchmark import load_sb3
 
     cfg = _config(tmp_path, mode="setpoint")
     s = train(cfg, total_timesteps=160, out=tmp_path / "run")

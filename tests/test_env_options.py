@@ -13,9 +13,9 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 from truck_env import TruckTrailerEnv, TruckTrailerVectorEnv
+from truck_env.benchmark import make_suite, resolve_policies
+from truck_env.benchmark.runner import evaluate, run_episodes
 from truck_env.config import START_BOXES
-from truck_env.evaluation import make_suite, resolve_policies
-from truck_env.evaluation.runner import evaluate, run_episodes
 
 RANDOMIZE = {"v": (0.8, 1.2), "cab_length": (1.5, 2.5), "trailer_length": (6.0, 10.0)}
 NOISE = {"x": 2.0, "y": 3.0, "alpha": 4.0, "beta": 1.5}
@@ -156,7 +156,7 @@ def test_sb3_adapter_equals_dummy_vec_env(name):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+    from truck_env.integrations.sb3_vecenv import TruckTrailerVecEnv
 
     kw = dict(OPTIONS[name], max_episode_steps=SHORT)
     n = 3
@@ -292,7 +292,7 @@ def test_reset_option_start_changes_only_that_episode():
 
 def test_reset_option_start_in_sb3_adapter():
     pytest.importorskip("stable_baselines3")
-    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+    from truck_env.integrations.sb3_vecenv import TruckTrailerVecEnv
 
     vec = TruckTrailerVecEnv(3)
     vec.set_options({"start": {"y": (10.0, 11.0)}})
@@ -496,7 +496,7 @@ def test_docstrings_name_the_options():
         for word in ("start", "randomize", "obs_noise", "steer_rate"):
             assert word in doc, word
     pytest.importorskip("stable_baselines3")
-    from truck_env.integrations import sb3
+    from truck_env.integrations import sb3_vecenv as sb3
 
     assert "steer_rate" in sb3.TruckTrailerVecEnv.__doc__
 

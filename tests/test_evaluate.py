@@ -9,14 +9,11 @@ import numpy as np
 import pytest
 
 from truck_env import cli
-from truck_env.config import validate_state
-from truck_env.evaluation import (
+from truck_env.benchmark import (
     OUTCOMES,
     SCHEMA,
     compare,
     evaluate,
-    format_markdown,
-    format_table,
     load_suite_file,
     make_suite,
     mcnemar_exact,
@@ -26,6 +23,8 @@ from truck_env.evaluation import (
     two_proportion_z,
     wilson_interval,
 )
+from truck_env.config import validate_state
+from truck_env.reporting import format_markdown, format_table
 
 # --------------------------------------------------------------------------- suites
 
@@ -135,7 +134,7 @@ def test_suite_file_missing(tmp_path):
 def test_gc_paused_restores_the_collector_and_describe_lists_the_cases():
     import gc
 
-    from truck_env.evaluation.suites import gc_paused
+    from truck_env.benchmark.suites import gc_paused
 
     assert gc.isenabled()
     with pytest.raises(RuntimeError), gc_paused():
@@ -350,7 +349,7 @@ def test_fused_episodes_equal_the_per_step_path(which, tolerance, tmp_path):
 
 
 def test_fused_backend_is_chosen_only_for_rust_side_policies(monkeypatch):
-    from truck_env.evaluation import runner
+    from truck_env.benchmark import runner
 
     suite = make_suite("paper")
     (p,) = resolve_policies(["fuzzy"])
@@ -619,8 +618,8 @@ def test_rust_records_equal_the_python_record_builder():
     # ``_records`` (Rust) against ``_record`` (the Python builder the runners had) on
     # drawn values, a start on the dock (path_ratio None) and every outcome code.
     from truck_env import _core
+    from truck_env.benchmark.runner import _records
     from truck_env.config import OUTCOMES
-    from truck_env.evaluation.runner import _records
 
     def _record(i, start, outcome, steps, final, path_length):
         # The record format, as the runners' Python builder made it before the Rust one.

@@ -8,7 +8,7 @@ import pytest
 from truck_env import TruckTrailerEnv
 from truck_env.fuzzy import FuzzyController
 from truck_env.policies import CascadedFuzzyPolicy, FLCTPolicy, policy_for_mode
-from truck_env.tools.paper import PAPER_CASES, run_paper
+from truck_env.tools.paper_figures import PAPER_CASES, run_paper
 
 TINY = """Engine: tiny
 InputVariable: e

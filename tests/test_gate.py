@@ -1,4 +1,4 @@
-"""Tests of the CI gates (`truck_env.evaluation.gate`, `truck-env eval --baseline/--junit/
+"""Tests of the CI gates (`truck_env.gating.gate`, `truck-env eval --baseline/--junit/
 --write-baseline`, GITHUB_STEP_SUMMARY) and of the CI recipes (`action.yml`, docs/ci.md)."""
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ import yaml
 from junitparser import Failure, JUnitXml
 
 from truck_env import cli
-from truck_env.evaluation import gate as g
-from truck_env.evaluation.report import SCHEMA
-from truck_env.evaluation.stats import summarize
+from truck_env.benchmark.runner import SCHEMA
+from truck_env.benchmark.stats import summarize
 from truck_env.fuzzy import FuzzyController
+from truck_env.gating import gate as g
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable

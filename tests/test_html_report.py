@@ -30,10 +30,10 @@ from pathlib import Path
 import pytest
 
 from truck_env import cli
-from truck_env.evaluation import OUTCOMES, evaluate, make_suite, resolve_policies
+from truck_env.benchmark import OUTCOMES, evaluate, make_suite, resolve_policies
 
 NO_DEV_EXTRAS = os.environ.get("TRUCK_ENV_NO_DEV_EXTRAS") == "1"
-CAP = 24  # truck_env.evaluation.html.GALLERY_CAP
+CAP = 24  # truck_env.reporting.html.GALLERY_CAP
 
 
 def need(what: str, how: str):
@@ -48,7 +48,7 @@ def html_module():
         import matplotlib  # noqa: F401
     except ImportError:
         need("jinja2 and matplotlib", "pip install 'truck-env[html]' (in the dev extra)")
-    from truck_env.evaluation import html
+    from truck_env.reporting import html
 
     return html
 
@@ -347,7 +347,8 @@ def test_gallery_reruns_match_recorded_paths_and_cap():
 
 def test_importing_evaluation_does_not_import_jinja2_or_matplotlib():
     code = (
-        "import sys, truck_env.evaluation, truck_env.evaluation.html, truck_env.cli\n"
+        "import sys, truck_env.benchmark, truck_env.reporting, truck_env.reporting.html, "
+        "truck_env.cli\n"
         "print(sorted(m for m in ('jinja2', 'matplotlib') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -359,5 +360,5 @@ def test_template_is_package_data():
 
     # What jinja2.PackageLoader reads, and what the wheel carries (maturin's python-source
     # packs every file of the truck_env package).
-    tpl = files("truck_env.evaluation").joinpath("templates/report.html.j2")
+    tpl = files("truck_env.reporting").joinpath("templates/report.html.j2")
     assert tpl.is_file() and tpl.read_text().startswith("<!DOCTYPE html>")

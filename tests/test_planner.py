@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from truck_env import TruckTrailerEnv, cli
-from truck_env.evaluation import labels as lab
-from truck_env.evaluation import make_suite, resolve_policies
-from truck_env.evaluation.runner import evaluate
+from truck_env.benchmark import labels as lab
+from truck_env.benchmark import make_suite, resolve_policies
+from truck_env.benchmark.runner import evaluate
 from truck_env.policies import PlannerPolicy
 
 PAPER = make_suite("paper")
@@ -62,8 +62,8 @@ def test_a_plan_replays_bit_for_bit_through_the_env():
 def test_fused_planner_episodes_equal_the_per_step_runners(mode):
     # Whole episodes in Rust (the planner's follower acting on the running envs each step)
     # against the vector and single-env runners calling predict: the same records and paths.
-    from truck_env.evaluation.policy import planner_policy
-    from truck_env.evaluation.runner import run_episodes
+    from truck_env.benchmark.resolve import planner_policy
+    from truck_env.benchmark.runner import run_episodes
 
     cases = make_suite("hard", episodes=24, seed=5).cases
     got = {}

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import ray  # the ray extra: CI installs it, so these tests never skip
 
-from truck_env.evaluation import evaluate, make_suite, resolve_policies
+from truck_env.benchmark import evaluate, make_suite, resolve_policies
 
 
 @pytest.fixture(scope="module")
@@ -22,8 +22,8 @@ def ray_local():
 
 def test_import_truck_env_does_not_import_ray():
     code = (
-        "import sys, truck_env, truck_env.evaluation, truck_env.training.sb3, truck_env.cli, "
-        "truck_env.training.sweep, truck_env.training.config; "
+        "import sys, truck_env, truck_env.benchmark, truck_env.training.sb3_train, truck_env.cli, "
+        "truck_env.training.ray_tune, truck_env.training.schema; "
         "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -50,7 +50,7 @@ def _rllib_cfg(mode: str) -> dict:
 
 
 def test_rllib_ppo_iteration_setpoint(ray_local, tmp_path):
-    from truck_env.training.rllib import load_policy, train_rllib
+    from truck_env.training.rllib_train import load_policy, train_rllib
 
     s = train_rllib(_rllib_cfg("setpoint"), out=tmp_path / "run")
     assert s["iterations"] == 1 and s["total_timesteps"] >= 256
@@ -71,7 +71,7 @@ def test_rllib_ppo_iteration_setpoint(ray_local, tmp_path):
 
 
 def test_rllib_config_files_load():
-    from truck_env.training.rllib import build_algo_config, load_config
+    from truck_env.training.rllib_train import build_algo_config, load_config
 
     for mode in ("setpoint", "steer"):
         cfg = load_config(f"baselines/configs/rllib_ppo_{mode}_paper.toml")
@@ -85,7 +85,7 @@ def test_rllib_config_files_load():
 def test_register_vector_creator():
     from ray.tune.registry import ENV_CREATOR, _global_registry
 
-    from truck_env.integrations.rllib import register
+    from truck_env.integrations.rllib_env import register
     from truck_env.vector import TruckTrailerVectorEnv
 
     register()
@@ -96,7 +96,7 @@ def test_register_vector_creator():
 
 
 def test_eval_ray_equals_local(ray_local):
-    from truck_env.evaluation.distributed import evaluate_distributed
+    from truck_env.benchmark.distributed import evaluate_distributed
 
     suite = make_suite("grid")
     pols = resolve_policies(["fuzzy", "flc-t"])
@@ -111,7 +111,7 @@ def test_eval_ray_equals_local(ray_local):
 def test_eval_ray_with_perturbations_equals_local(ray_local):
     """Each shard seeds its cases' noise by their suite index: the same report as one
     process, whatever the split."""
-    from truck_env.evaluation.distributed import evaluate_distributed
+    from truck_env.benchmark.distributed import evaluate_distributed
 
     suite = make_suite("grid")
     pols = resolve_policies(["fuzzy"])
@@ -135,7 +135,7 @@ def test_eval_ray_cli(ray_local, tmp_path, capsys):
 
 
 def test_tune_sweep_two_trials(ray_local, tmp_path):
-    from truck_env.training.sweep import load_sweep, run_sweep
+    from truck_env.training.ray_tune import load_sweep, run_sweep
 
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(

@@ -1,4 +1,4 @@
-"""Robustness suites (``truck_env.evaluation.robust``, ``truck-env eval --robust``)."""
+"""Robustness suites (``truck_env.benchmark.robust``, ``truck-env eval --robust``)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,8 @@ import json
 
 import pytest
 
-from truck_env.cli import main
-from truck_env.evaluation import evaluate, make_suite, resolve_policies
-from truck_env.evaluation.robust import (
+from truck_env.benchmark import evaluate, make_suite, resolve_policies
+from truck_env.benchmark.robust import (
     NAMES,
     PERTURBATIONS,
     ROBUST_VERSION,
@@ -16,6 +15,7 @@ from truck_env.evaluation.robust import (
     robustness,
     select,
 )
+from truck_env.cli import main
 
 
 @pytest.fixture(scope="module")

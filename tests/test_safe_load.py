@@ -1,5 +1,5 @@
 """Tests of `truck-env eval --safe-load` and `truck-env export-safe`
-(`truck_env.evaluation.safe_model`): the same actions as SB3's own load, and nothing in an
+(`truck_env.benchmark.safe_load`): the same actions as SB3's own load, and nothing in an
 untrusted archive is ever deserialised."""
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ import stable_baselines3 as sb3
 import torch
 
 from truck_env import cli
+from truck_env.benchmark.resolve import load_sb3
+from truck_env.benchmark.safe_load import FORMAT, load_safe
 from truck_env.env import TruckTrailerEnv
-from truck_env.evaluation.policy import load_sb3
-from truck_env.evaluation.safe_model import FORMAT, load_safe
 
 ROOT = Path(__file__).resolve().parents[1]
 

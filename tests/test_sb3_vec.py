@@ -16,7 +16,7 @@ from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor  # noqa: E402
 
 from truck_env.env import TruckTrailerEnv  # noqa: E402
-from truck_env.integrations.sb3 import TruckTrailerVecEnv  # noqa: E402
+from truck_env.integrations.sb3_vecenv import TruckTrailerVecEnv  # noqa: E402
 
 
 def assert_info_equal(a: dict, b: dict, where: str) -> None:

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from truck_env.evaluation import make_suite, run_episodes, sb3_policy
-from truck_env.evaluation.policy import sb3_class
+from truck_env.benchmark import make_suite, run_episodes, sb3_policy
+from truck_env.benchmark.resolve import sb3_class
 
 sb3 = pytest.importorskip("stable_baselines3")
 

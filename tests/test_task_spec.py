@@ -11,7 +11,7 @@ import pytest
 
 import truck_env
 from truck_env import TaskSpec, TruckTrailerEnv, TruckTrailerVectorEnv, config
-from truck_env.evaluation import evaluate, make_suite, resolve_policies, run_episodes
+from truck_env.benchmark import evaluate, make_suite, resolve_policies, run_episodes
 
 KW = dict(
     action_mode="setpoint",

@@ -6,9 +6,9 @@ import warnings
 import numpy as np
 import pytest
 
-from truck_env.evaluation.policy import load_sb3_model
-from truck_env.training.config import load_config
-from truck_env.training.sb3 import train
+from truck_env.benchmark.resolve import load_sb3_model
+from truck_env.training.sb3_train import train
+from truck_env.training.schema import load_config
 
 CONFIG = """
 algo = "PPO"
@@ -168,8 +168,8 @@ def test_off_policy_smoke_loads_with_sb3_alone(tmp_path, algo, extra):
 
 def test_env_table_passes_through_to_the_env(tmp_path, monkeypatch):
     """[env] keys (start among them) reach TruckTrailerVecEnv's constructor unchanged."""
-    import truck_env.integrations.sb3 as adapter
-    from truck_env.training import sb3 as training_sb3
+    import truck_env.integrations.sb3_vecenv as adapter
+    from truck_env.training import sb3_train as training_sb3
 
     seen = {}
     real = adapter.TruckTrailerVecEnv
@@ -293,7 +293,7 @@ def test_linear_schedule_strings(tmp_path):
     # RL Zoo's "lin_<v>": a linear decay from v to 0, saved with the model (PPO.load alone).
     from stable_baselines3 import PPO
 
-    from truck_env.training.sb3 import algo_kwargs
+    from truck_env.training.sb3_train import algo_kwargs
 
     hp, _ = algo_kwargs({"learning_rate": "lin_3e-4", "clip_range": "lin_0.2", "gamma": 0.9})
     assert hp["learning_rate"](1.0) == pytest.approx(3e-4)
@@ -313,7 +313,7 @@ def test_linear_schedule_strings(tmp_path):
 def test_start_mix(tmp_path):
     """``[env] start_mix``: n of the sub-envs draw their starts from another box, in order
     after the others; a bad entry or too many sub-envs are errors naming the file."""
-    from truck_env.training import sb3 as training_sb3
+    from truck_env.training import sb3_train as training_sb3
 
     box = {"x": [-100, 100], "y": [40, 60], "alpha": [-90, 90], "beta": [-45, 45]}
     env = {"num_envs": 6, "action_mode": "setpoint", "start": "hard",
@@ -354,7 +354,7 @@ def test_mirror_replay_samples(tmp_path):
     from stable_baselines3.common.buffers import NStepReplayBuffer
 
     from truck_env import TruckTrailerEnv
-    from truck_env.training.sb3 import algo_kwargs
+    from truck_env.training.sb3_train import algo_kwargs
 
     hp, _ = algo_kwargs({"mirror": True, "n_steps": 4, "gamma": 0.9})
     assert "n_steps" not in hp and hp["replay_buffer_kwargs"] == {"n_steps": 4, "gamma": 0.9}
@@ -409,7 +409,7 @@ def test_init_starts_from_the_model_and_evaluates_its_start(tmp_path, capsys):
     import torch
 
     from truck_env.cli import main
-    from truck_env.training.sb3 import make_vec_env, start_from
+    from truck_env.training.sb3_train import make_vec_env, start_from
 
     base = tmp_path / "base.toml"
     base.write_text(OFF_POLICY.format(algo="TD3", extra=""))
@@ -480,7 +480,7 @@ def test_bad_init(tmp_path, line, match):
 
 
 def test_suite_labels_are_eval_suites_labels():
-    from truck_env.training.config import eval_suites, suite_labels
+    from truck_env.training.schema import eval_suites, suite_labels
 
     for ev in ({}, {"suite": "hard"}, {"suites": ["hard", "random:strict", "grid:standard"]}):
         assert suite_labels(ev) == [lb for lb, _, _ in eval_suites(ev)]

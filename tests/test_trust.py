@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 from truck_env import cli
-from truck_env.evaluation import files
-from truck_env.evaluation import gate as g
-from truck_env.evaluation import labels as lab
-from truck_env.evaluation.report import format_markdown, md_escape
+from truck_env import fileio as files
+from truck_env.benchmark import labels as lab
+from truck_env.gating import gate as g
+from truck_env.reporting.report import format_markdown, md_escape
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = lab.SHIPPED / "hard-2000-seed0-paper-steer-standard.json"
@@ -215,7 +215,7 @@ def test_atomic_write_refuses_a_target_that_became_special_while_writing(tmp_pat
 
 _KILL = """
 import os, signal, sys
-from truck_env.evaluation.files import atomic_write
+from truck_env.fileio import atomic_write
 with atomic_write(sys.argv[1]) as f:
     f.write("half")
     f.flush()
@@ -478,7 +478,7 @@ def test_declared_architectures_are_capped_before_building(decl, what, tmp_path,
 _BOMB = """
 import resource, sys
 import torch, stable_baselines3  # noqa: F401 - imported before the baseline is taken
-from truck_env.evaluation.safe_model import load_safe
+from truck_env.benchmark.safe_load import load_safe
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 try:
     load_safe(sys.argv[1])
@@ -532,9 +532,9 @@ HOSTILE = ["a|b", "line\nbreak", "<script>alert(1)</script>", "<img src=x onerro
 
 
 def _hostile_report(names):
-    from truck_env.evaluation.policy import resolve_policies
-    from truck_env.evaluation.runner import evaluate
-    from truck_env.evaluation.suites import make_suite
+    from truck_env.benchmark.resolve import resolve_policies
+    from truck_env.benchmark.runner import evaluate
+    from truck_env.benchmark.suites import make_suite
 
     pols = []
     for name in names:
@@ -602,7 +602,7 @@ def test_the_markdown_report_renders_as_tables_with_hostile_names():
 
 def test_the_job_summary_renders_with_the_gate_table(tmp_path):
     rep = _hostile_report(HOSTILE[:3])
-    from truck_env.evaluation.report import public_report
+    from truck_env.reporting.report import public_report
 
     pub = public_report(rep)
     res = g.gate(pub, pub, path=str(tmp_path / "b|<i>.json"))
@@ -634,7 +634,7 @@ def test_junit_xml_is_valid_with_control_characters_in_names():
 
     names = ["bell\x07name", "nul\x00|esc\x1b", "ok", "lone\ud800surrogate", "ff\ufffe"]
     rep = _hostile_report(names)
-    from truck_env.evaluation.report import public_report
+    from truck_env.reporting.report import public_report
 
     pub = public_report(rep)
     failures = g.failure_reasons(pub, None, 1.01)  # every entry fails the min-success gate

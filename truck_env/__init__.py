@@ -36,7 +36,7 @@ __all__ = [
 def __getattr__(name: str):
     # The SB3 adapter imports stable-baselines3 (and torch) only when asked for.
     if name == "TruckTrailerVecEnv":
-        from truck_env.integrations.sb3 import TruckTrailerVecEnv
+        from truck_env.integrations.sb3_vecenv import TruckTrailerVecEnv
 
         return TruckTrailerVecEnv
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

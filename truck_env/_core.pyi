@@ -42,7 +42,7 @@ def episode_records(
     path_length: npt.NDArray[np.float64],
     straight: npt.NDArray[np.float64],
 ) -> list[dict[str, Any]]:
-    """The evaluation runner's episode records (``truck_env.evaluation.runner``), one dict per
+    """The evaluation runner's episode records (``truck_env.benchmark.runner``), one dict per
     row: case, start, outcome (the name of the code), steps, final, path_length, path_ratio
     (``path_length / straight``, None where straight <= 0), docking_error."""
 

@@ -62,7 +62,7 @@ class _FuzzyPolicy:
         """Whole episodes of this policy in Rust, one from every case (``(n, 4)``, degrees):
         ``(outcome codes, steps, final states (n, 4), path lengths, paths or None)``, exactly
         what stepping a ``TruckTrailerVectorEnv`` with ``predict`` gives (see
-        ``truck_env.evaluation.runner``). ``flc_c_fll``: the env's inner FLC_C (FLL text).
+        ``truck_env.benchmark.runner``). ``flc_c_fll``: the env's inner FLC_C (FLL text).
         ``seeds``: case i's core seed (its observation noise, its randomised rig), as
         ``Batch.seed``; None: 0 for all."""
         cases = np.ascontiguousarray(np.asarray(cases, dtype=np.float64).reshape(-1, 4))

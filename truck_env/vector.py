@@ -3,7 +3,7 @@
 - ``TruckTrailerVectorEnv``: a ``gymnasium.vector.VectorEnv`` (``gymnasium.make_vec``'s
   ``vector_entry_point`` for ``truck_env/TruckTrailer-v0``).
 - ``Core``: the batch, its seeding and buffers, shared with the Stable-Baselines3 adapter
-  (``truck_env.integrations.sb3.TruckTrailerVecEnv``).
+  (``truck_env.integrations.sb3_vecenv.TruckTrailerVecEnv``).
 
 Both step all N rigs in one call into Rust, which writes into numpy arrays, releases the GIL
 and, for large N, splits the work across threads. See ``docs/architecture.md``.

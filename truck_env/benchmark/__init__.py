@@ -1,25 +1,19 @@
-"""Benchmarking: versioned suites of start states, the ``Policy`` type, the runner, statistics,
-reports and plots (``truck-env eval``). Layer: below ``training``, above ``integrations`` and
-the core (``docs/architecture.md``); nothing here imports torch or Ray at import time
-(``distributed`` imports Ray, so import it yourself).
+"""Benchmarking: versioned suites of start states, the ``Policy`` type and the named policies,
+the runner, statistics, robustness and feasibility labels (``truck-env eval``). Layer: below
+``reporting``, above ``integrations`` and the core (``docs/architecture.md``); nothing here
+imports torch or Ray at import time (``distributed`` imports Ray, so import it yourself).
 
 ```python
-from truck_env.evaluation import evaluate, format_table, make_suite, resolve_policies
+from truck_env.benchmark import evaluate, make_suite, resolve_policies
+from truck_env.reporting import format_table
 print(format_table(evaluate(resolve_policies(["fuzzy", "flc-t"]), make_suite("grid"))))
 ```
 """
 
-from truck_env.evaluation.policy import Policy, load_sb3, resolve_policies, sb3_policy
-from truck_env.evaluation.report import (
-    SCHEMA,
-    format_markdown,
-    format_table,
-    machine,
-    machine_info,
-    public_report,
-)
-from truck_env.evaluation.runner import evaluate, run_episodes
-from truck_env.evaluation.stats import (
+from truck_env.benchmark.models import Policy, load_sb3, sb3_policy
+from truck_env.benchmark.resolve import resolve_policies
+from truck_env.benchmark.runner import SCHEMA, evaluate, run_episodes
+from truck_env.benchmark.stats import (
     OUTCOMES,
     compare,
     mcnemar_exact,
@@ -27,7 +21,7 @@ from truck_env.evaluation.stats import (
     two_proportion_z,
     wilson_interval,
 )
-from truck_env.evaluation.suites import SUITES, Suite, load_suite_file, make_suite
+from truck_env.benchmark.suites import SUITES, Suite, load_suite_file, make_suite
 
 __all__ = [
     "OUTCOMES",
@@ -37,15 +31,10 @@ __all__ = [
     "Suite",
     "compare",
     "evaluate",
-    "format_markdown",
-    "format_table",
     "load_sb3",
     "load_suite_file",
-    "machine",
-    "machine_info",
     "make_suite",
     "mcnemar_exact",
-    "public_report",
     "resolve_policies",
     "run_episodes",
     "sb3_policy",

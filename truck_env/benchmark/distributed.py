@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 import ray
 
+from truck_env.benchmark.runner import BACKENDS, evaluate, run_episodes, task_of
 from truck_env.config import TaskSpec
-from truck_env.evaluation.runner import BACKENDS, evaluate, run_episodes, task_of
-from truck_env.integrations.rllib import ensure_ray
+from truck_env.integrations.rllib_env import ensure_ray
 
 __all__ = ["evaluate_distributed"]
 

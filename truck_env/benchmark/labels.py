@@ -65,10 +65,10 @@ from typing import Any
 import numpy as np
 
 from truck_env import _core
+from truck_env.benchmark.suites import VERSIONS, Suite, make_suite
 from truck_env.config import make_config
 from truck_env.env import TruckTrailerEnv
-from truck_env.evaluation.files import parse_json, read_bounded
-from truck_env.evaluation.suites import VERSIONS, Suite, make_suite
+from truck_env.fileio import parse_json, read_bounded
 
 SCHEMA = "truck-env/labels/1"
 LABELS = ("dockable", "unproven", "infeasible")

@@ -1,7 +1,7 @@
 """The ``Policy`` a benchmark runs, and Stable-Baselines3 models as policies: ``load_sb3``
-(SB3 unpickles the zip: only for files you trust; ``safe_model.load_safe`` is the path for the
+(SB3 unpickles the zip: only for files you trust; ``safe_load.load_safe`` is the path for the
 others), ``sb3_policy`` (a model's deterministic ``predict``, on one torch thread:
-``one_torch_thread``). ``policy.resolve_policies`` builds the named ones."""
+``one_torch_thread``). ``resolve.resolve_policies`` builds the named ones."""
 
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ def sb3_class(algo: str) -> str:
 def load_sb3_model(path: str, algo: str | None) -> tuple[Any, str]:
     """A saved SB3 model and its algorithm: ``algo`` or the first of PPO, SAC, TD3, A2C,
     DDPG that loads the file. SB3 unpickles the zip's ``data``: only for files you trust
-    (``safe_model.load_safe`` is the path for the others)."""
+    (``safe_load.load_safe`` is the path for the others)."""
     p = Path(path)
     if not p.is_file():
         if p.exists():  # a FIFO or device would block or never end
@@ -109,7 +109,7 @@ def load_sb3_model(path: str, algo: str | None) -> tuple[Any, str]:
 def load_sb3(path: str, algo: str | None, mode: str) -> Policy:
     """The policy of a saved SB3 model; the algorithm is ``algo`` or the first of
     PPO, SAC, TD3, A2C, DDPG that loads the file. Loading runs whatever the zip's pickled
-    ``data`` contains: for untrusted files use ``safe_model.load_safe`` (``--safe-load``)."""
+    ``data`` contains: for untrusted files use ``safe_load.load_safe`` (``--safe-load``)."""
     p = Path(path)
     model, a = load_sb3_model(path, algo)
     return sb3_policy(model, mode, f"model:{p.stem}", {"path": str(p), "algo": a})

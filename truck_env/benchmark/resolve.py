@@ -15,7 +15,7 @@ Policies (``resolve_policies``):
 - a ``.zip`` path (``--model``): a Stable-Baselines3 model, ``predict(obs,
   deterministic=True)``; the algorithm is ``algo`` or the first of PPO, SAC, TD3, A2C, DDPG
   that loads the file. SB3 unpickles the zip: loading runs whatever it contains. With
-  ``safe_load`` (``--safe-load``) it is read by ``safe_model.load_safe`` instead, weights
+  ``safe_load`` (``--safe-load``) it is read by ``safe_load.load_safe`` instead, weights
   only, nothing unpickled: the path for untrusted models.
 
 The fuzzy three (``fuzzy``, ``fuzzy-tuned``, ``flc-t``) and the planner carry their controller
@@ -33,8 +33,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from truck_env.config import ACTION_MODES
-from truck_env.evaluation.models import (
+from truck_env.benchmark.models import (
     SB3_ALGOS,
     Policy,
     load_sb3,
@@ -43,7 +42,8 @@ from truck_env.evaluation.models import (
     sb3_class,
     sb3_policy,
 )
-from truck_env.evaluation.safe_model import load_safe
+from truck_env.benchmark.safe_load import load_safe
+from truck_env.config import ACTION_MODES
 from truck_env.fuzzy import FuzzyController
 from truck_env.policies import FLCTPolicy, PlannerPolicy
 
@@ -159,7 +159,7 @@ def resolve_policies(
 ) -> list[Policy]:
     """Builds the policies in report order: ``compare_with`` (shipped controllers), then
     ``policies`` (``--fll-t/--fll-c`` apply to fuzzy and flc-t here), then ``models``.
-    With ``safe_load``, every model ``.zip`` is read by ``safe_model.load_safe`` (weights
+    With ``safe_load``, every model ``.zip`` is read by ``safe_load.load_safe`` (weights
     only, architecture from its manifest, ``algo``, ``net_arch``, ``activation`` and an
     explicit ``mode``); ``mode=None`` means the default, ``setpoint`` (or a safe archive's).
     ``task`` is the task the ``planner`` plans on (see ``planner_policy``)."""

@@ -41,8 +41,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from truck_env.evaluation.policy import Policy
-from truck_env.evaluation.stats import compare
+from truck_env.benchmark.resolve import Policy
+from truck_env.benchmark.stats import compare
 
 #: Bumped whenever a perturbation changes.
 ROBUST_VERSION = 1

@@ -1,7 +1,9 @@
 """Runs policies over a suite of initial states: the episode records and the report.
 
 ```python
-from truck_env.evaluation import evaluate, format_table, make_suite, resolve_policies
+from truck_env.benchmark import evaluate, make_suite, resolve_policies
+from truck_env.reporting import format_table
+
 report = evaluate(resolve_policies(["fuzzy", "flc-t"]), make_suite("grid"))
 print(format_table(report))
 ```
@@ -85,13 +87,16 @@ import numpy as np
 
 from truck_env import _core
 from truck_env._core import __version__
+from truck_env.benchmark.resolve import Policy
+from truck_env.benchmark.stats import compare, summarize
+from truck_env.benchmark.suites import Suite, gc_paused
 from truck_env.config import OUTCOMES, TaskSpec
 from truck_env.env import TruckTrailerEnv
-from truck_env.evaluation.policy import Policy
-from truck_env.evaluation.report import SCHEMA
-from truck_env.evaluation.stats import compare, summarize
-from truck_env.evaluation.suites import Suite, gc_paused
 from truck_env.vector import TruckTrailerVectorEnv, core_seeds
+
+#: The JSON report's format (``"schema"``), as ``evaluate`` builds it; the reporting and the
+#: gates read it.
+SCHEMA = "truck-env/eval/1"
 
 _CODE = {name: code for code, name in enumerate(OUTCOMES)}
 
@@ -331,7 +336,7 @@ def evaluate(
     module's Perturbations), the same for every policy, run under each of ``dynamics``.
     ``runner`` replaces ``run_episodes`` (called as ``runner(policy, cases, task,
     record_paths=, progress=, backend=)``, plus ``noise_seed=`` under observation noise;
-    ``evaluation.distributed.evaluate_distributed`` uses it)."""
+    ``benchmark.distributed.evaluate_distributed`` uses it)."""
     if not policies:
         raise ValueError("no policies to evaluate")
     dyn = list(dict.fromkeys(dynamics))

@@ -35,10 +35,10 @@ from typing import Any
 
 import numpy as np
 
+from truck_env.benchmark.models import Policy, load_sb3_model, one_torch_thread
 from truck_env.config import ACTION_MODES
 from truck_env.env import TruckTrailerEnv
-from truck_env.evaluation.files import MAX_DEPTH, atomic_write, check_depth
-from truck_env.evaluation.models import Policy, load_sb3_model, one_torch_thread
+from truck_env.fileio import MAX_DEPTH, atomic_write, check_depth
 
 FORMAT = "truck-env/safe-model/1"
 SAFE_ALGOS = ("PPO", "A2C", "SAC", "TD3", "DDPG")

@@ -48,7 +48,7 @@ import numpy as np
 from truck_env import _core
 from truck_env.config import STATE_NAMES as COLUMNS
 from truck_env.config import validate_state
-from truck_env.evaluation.files import read_bounded
+from truck_env.fileio import read_bounded
 
 __all__ = ["SUITES", "Suite", "load_suite_file", "make_suite", "validate_state"]
 

@@ -1,5 +1,5 @@
 """``truck-env bench``: step throughput against CartPole and a plain numpy implementation
-(``truck_env.tools.bench``)."""
+(``truck_env.tools.throughput``)."""
 
 from __future__ import annotations
 
@@ -17,9 +17,9 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from truck_env.evaluation.files import check_output_path, write_bytes_atomic
-    from truck_env.tools.bench import report
-    from truck_env.tools.bench import run as run_bench
+    from truck_env.fileio import check_output_path, write_bytes_atomic
+    from truck_env.tools.throughput import report
+    from truck_env.tools.throughput import run as run_bench
 
     if args.json:
         check_output_path(args.json, "--json")

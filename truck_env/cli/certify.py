@@ -1,4 +1,4 @@
-"""``truck-env certify``: feasibility labels of a suite (``truck_env.evaluation.labels``)."""
+"""``truck-env certify``: feasibility labels of a suite (``truck_env.benchmark.labels``)."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import argparse
 import sys
 import time
 
-from truck_env.evaluation import labels as lab
-from truck_env.evaluation.gate import check_output_path, write_text_atomic
-from truck_env.evaluation.report import machine
-from truck_env.evaluation.suites import SUITES, make_suite
+from truck_env.benchmark import labels as lab
+from truck_env.benchmark.suites import SUITES, make_suite
+from truck_env.gating.gate import check_output_path, write_text_atomic
+from truck_env.reporting.report import machine
 
 
 def add_parser(sub) -> argparse.ArgumentParser:

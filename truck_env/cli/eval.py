@@ -1,4 +1,5 @@
-"""``truck-env eval``: benchmark controllers on seeded suites (``truck_env.evaluation``)."""
+"""``truck-env eval``: benchmark controllers on seeded suites (``truck_env.benchmark``), report
+(``truck_env.reporting``) and gate (``truck_env.gating``) the runs."""
 
 from __future__ import annotations
 
@@ -9,18 +10,18 @@ import os
 import sys
 from pathlib import Path
 
+from truck_env.benchmark import labels as lab
+from truck_env.benchmark.resolve import SB3_ALGOS, resolve_policies
+from truck_env.benchmark.robust import NAMES as PERTURBATIONS
+from truck_env.benchmark.robust import format_robustness, robustness, select
+from truck_env.benchmark.runner import BACKENDS, evaluate
+from truck_env.benchmark.safe_load import ACTIVATIONS, parse_net_arch
+from truck_env.benchmark.suites import SUITES, load_suite_file, make_suite
 from truck_env.config import ACTION_MODES, make_config
-from truck_env.evaluation import gate as gates
-from truck_env.evaluation import labels as lab
-from truck_env.evaluation.html import check_html_path, render_html
-from truck_env.evaluation.plots import check_extras, check_output_dir, plot_report, record_videos
-from truck_env.evaluation.policy import SB3_ALGOS, resolve_policies
-from truck_env.evaluation.report import format_markdown, format_table, public_report
-from truck_env.evaluation.robust import NAMES as PERTURBATIONS
-from truck_env.evaluation.robust import format_robustness, robustness, select
-from truck_env.evaluation.runner import BACKENDS, evaluate
-from truck_env.evaluation.safe_model import ACTIVATIONS, parse_net_arch
-from truck_env.evaluation.suites import SUITES, load_suite_file, make_suite
+from truck_env.gating import gate as gates
+from truck_env.reporting.html import check_html_path, render_html
+from truck_env.reporting.plots import check_extras, check_output_dir, plot_report, record_videos
+from truck_env.reporting.report import format_markdown, format_table, public_report
 
 
 def _net_arch(text: str) -> list[int]:
@@ -293,7 +294,7 @@ def run(args: argparse.Namespace) -> int:
         lab.check_matches(labels[0][1], suite, {**want, "dynamics": dyn}, args.labels)
     run = evaluate
     if args.ray:
-        from truck_env.evaluation.distributed import evaluate_distributed
+        from truck_env.benchmark.distributed import evaluate_distributed
 
         run = functools.partial(evaluate_distributed, address=args.address)
     report = run(

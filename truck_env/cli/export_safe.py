@@ -1,13 +1,13 @@
 """``truck-env export-safe``: turn a Stable-Baselines3 model zip you trust into the archive
-``truck-env eval --safe-load`` reads (``truck_env.evaluation.safe_model``)."""
+``truck-env eval --safe-load`` reads (``truck_env.benchmark.safe_load``)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 
+from truck_env.benchmark.resolve import SB3_ALGOS
 from truck_env.config import ACTION_MODES
-from truck_env.evaluation.policy import SB3_ALGOS
 
 
 def add_parser(sub) -> None:
@@ -39,8 +39,8 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from truck_env.evaluation.files import check_output_path
-    from truck_env.evaluation.safe_model import export_safe
+    from truck_env.benchmark.safe_load import export_safe
+    from truck_env.fileio import check_output_path
 
     check_output_path(args.dst, "export-safe")
     manifest = export_safe(args.src, args.dst, mode=args.mode, algo=args.algo)

@@ -1,5 +1,5 @@
 """``truck-env paper``: the paper's Figs 9 to 11, FLC_T alone and the cascade, as PNGs
-(``truck_env.tools.paper``)."""
+(``truck_env.tools.paper_figures``)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import argparse
 import importlib.util
 from pathlib import Path
 
-from truck_env.tools.paper import plot_case, run_paper
+from truck_env.tools.paper_figures import plot_case, run_paper
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,11 +1,12 @@
-"""``truck-env sweep``: a Ray Tune search over a training config (``truck_env.training.sweep``)."""
+"""``truck-env sweep``: a Ray Tune search over a training config
+(``truck_env.training.ray_tune``)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from truck_env.training.sweep import load_sweep, run_sweep
+from truck_env.training.ray_tune import load_sweep, run_sweep
 
 
 def run(args: argparse.Namespace) -> int:

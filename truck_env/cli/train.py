@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 import os
 
-from truck_env.training.config import load_config, load_rllib_config
+from truck_env.training.schema import load_config, load_rllib_config
 
 
 def run(args: argparse.Namespace) -> int:
-    from truck_env.training.sb3 import train
+    from truck_env.training.sb3_train import train
 
     if args.backend == "rllib":
         return run_rllib(args)
@@ -44,8 +44,8 @@ def run_rllib(args: argparse.Namespace) -> int:
     """``truck-env train --backend rllib`` (the ray extra)."""
     if getattr(args, "trained_agent", None):
         raise ValueError("--trained-agent: SB3 model zips only, not with the rllib backend")
-    from truck_env.integrations.rllib import ensure_ray
-    from truck_env.training.rllib import train_rllib
+    from truck_env.integrations.rllib_env import ensure_ray
+    from truck_env.training.rllib_train import train_rllib
 
     cfg = load_rllib_config(args.config)
     ensure_ray(getattr(args, "address", None))

@@ -36,15 +36,16 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from truck_env.evaluation.files import (
+from truck_env.benchmark.runner import SCHEMA
+from truck_env.benchmark.stats import OUTCOMES, compare
+from truck_env.fileio import (
     MAX_DEPTH,
     check_depth,
     check_output_path,  # noqa: F401 - re-exported for the CLI
     read_bounded,
     write_bytes_atomic,
 )
-from truck_env.evaluation.report import SCHEMA, format_markdown, md_escape, md_row
-from truck_env.evaluation.stats import OUTCOMES, compare
+from truck_env.reporting.report import format_markdown, md_escape, md_row
 
 
 class BaselineError(ValueError):
@@ -63,7 +64,7 @@ MAX_BASELINE_BYTES = 256 * 2**20
 
 
 def write_text_atomic(path: str | os.PathLike, text: str, flag: str) -> None:
-    """Writes ``text`` to ``path`` whole or not at all (``files.atomic_write``: an unnamed
+    """Writes ``text`` to ``path`` whole or not at all (``fileio.atomic_write``: an unnamed
     temporary file in the same directory, named only when complete); a target that is not a
     regular file is refused, never replaced. Errors are a ``ValueError`` naming ``flag`` and
     the path."""

@@ -4,7 +4,7 @@
 EnvRunner and ConnectorV2) can build it by name on every EnvRunner::
 
     from ray.rllib.algorithms.ppo import PPOConfig
-    from truck_env.integrations.rllib import register
+    from truck_env.integrations.rllib_env import register
 
     register()
     config = (
@@ -27,8 +27,8 @@ instead; both give the same episodes).
 
 Ray is started locally with the machine's CPUs unless it is already running in the process
 or ``address`` (``"auto"`` or ``"ray://host:10001"``) names a cluster to join.
-Training lives in ``truck_env.training.rllib``, distributed evaluation in
-``truck_env.evaluation.distributed``.
+Training lives in ``truck_env.training.rllib_train``, distributed evaluation in
+``truck_env.benchmark.distributed``.
 """
 
 from __future__ import annotations

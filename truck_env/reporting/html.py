@@ -29,12 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from truck_env.evaluation.files import atomic_write, check_output_path
-from truck_env.evaluation.plots import OUTCOME_COLOURS, outcome_map_figure, trajectory_figure
-from truck_env.evaluation.policy import Policy
-from truck_env.evaluation.report import TABLE_HEAD, machine, report_header, table_rows
-from truck_env.evaluation.runner import run_episodes
-from truck_env.evaluation.stats import OUTCOMES
+from truck_env.benchmark.resolve import Policy
+from truck_env.benchmark.runner import run_episodes
+from truck_env.benchmark.stats import OUTCOMES
+from truck_env.fileio import atomic_write, check_output_path
+from truck_env.reporting.plots import OUTCOME_COLOURS, outcome_map_figure, trajectory_figure
+from truck_env.reporting.report import TABLE_HEAD, machine, report_header, table_rows
 
 #: At most this many failed episodes get a card in the gallery.
 GALLERY_CAP = 24
@@ -192,7 +192,7 @@ def render_html(
         })  # fmt: skip
 
     env = jinja2.Environment(
-        loader=jinja2.PackageLoader("truck_env.evaluation", "templates"),
+        loader=jinja2.PackageLoader("truck_env.reporting", "templates"),
         autoescape=True,
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,

@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from truck_env.benchmark.resolve import Policy
+from truck_env.benchmark.runner import policy_actions
+from truck_env.benchmark.stats import OUTCOMES
 from truck_env.env import TruckTrailerEnv
-from truck_env.evaluation.files import atomic_write, check_output_path
-from truck_env.evaluation.policy import Policy
-from truck_env.evaluation.runner import policy_actions
-from truck_env.evaluation.stats import OUTCOMES
+from truck_env.fileio import atomic_write, check_output_path
 
 OUTCOME_COLOURS = {
     "docked": "#2ca02c",
@@ -69,7 +69,7 @@ def check_extras(*, plot: bool = False, video: bool = False) -> None:
 
 
 def _save(fig, path: Path) -> None:
-    """``fig`` as a PNG written whole (``files.atomic_write``), never through a symlink or
+    """``fig`` as a PNG written whole (``fileio.atomic_write``), never through a symlink or
     over a device."""
     with atomic_write(path, "wb") as f:
         fig.savefig(f, format="png", dpi=120)

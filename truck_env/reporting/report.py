@@ -1,5 +1,5 @@
 """Reports of a benchmark: the plain-text table, the Markdown summary, the JSON report's
-public form (``schema: "truck-env/eval/1"``, described in ``truck_env.evaluation.runner``)
+public form (``schema: "truck-env/eval/1"``, described in ``truck_env.benchmark.runner``)
 and the machine a figure came from.
 """
 
@@ -13,8 +13,6 @@ from typing import Any
 import numpy as np
 
 from truck_env import _core
-
-SCHEMA = "truck-env/eval/1"
 
 
 def public_report(report: dict[str, Any]) -> dict[str, Any]:

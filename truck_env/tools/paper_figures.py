@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from truck_env.benchmark import suites
 from truck_env.env import TruckTrailerEnv
-from truck_env.evaluation import suites
 from truck_env.policies import FLCTPolicy
 
 #: The paper's Figs 9 to 11 by figure: (x, y, alpha, beta), v = 1, L_C = 2, L_T = 8 (the

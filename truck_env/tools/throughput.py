@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from truck_env.evaluation.report import machine_info
+from truck_env.reporting.report import machine_info
 
 SIZES = (1, 16, 256, 4096)
 MODES = ("steer", "setpoint")
@@ -273,9 +273,9 @@ def bench_eval(n: int, repeats: int) -> dict[str, Any]:
     of the ``random`` suite: fused (whole episodes in Rust) and per step (the vector runner,
     one call into Rust per step, the policy called from Python), alternating, in this
     process; and whether their records are equal."""
-    from truck_env.evaluation.policy import resolve_policies
-    from truck_env.evaluation.runner import run_episodes
-    from truck_env.evaluation.suites import make_suite
+    from truck_env.benchmark.resolve import resolve_policies
+    from truck_env.benchmark.runner import run_episodes
+    from truck_env.benchmark.suites import make_suite
 
     cases = make_suite("random", episodes=n).cases
     (policy,) = resolve_policies(["fuzzy"])
@@ -295,9 +295,9 @@ def bench_eval(n: int, repeats: int) -> dict[str, Any]:
 def bench_eval_100k(episodes: int = 100_000) -> dict[str, Any]:
     """Wall seconds of what ``truck-env eval --policy fuzzy --suite random --episodes
     100000`` does (suite, fused episodes, records, summary), once, in this process."""
-    from truck_env.evaluation.policy import resolve_policies
-    from truck_env.evaluation.runner import evaluate
-    from truck_env.evaluation.suites import make_suite
+    from truck_env.benchmark.resolve import resolve_policies
+    from truck_env.benchmark.runner import evaluate
+    from truck_env.benchmark.suites import make_suite
 
     t0 = time.perf_counter()
     suite = make_suite("random", episodes=episodes, seed=0)

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from truck_env.evaluation.policy import resolve_policies, sb3_policy
-from truck_env.evaluation.report import machine
-from truck_env.evaluation.runner import evaluate
-from truck_env.training.config import eval_kwargs, eval_suites
+from truck_env.benchmark.resolve import resolve_policies, sb3_policy
+from truck_env.benchmark.runner import evaluate
+from truck_env.reporting.report import machine
+from truck_env.training.schema import eval_kwargs, eval_suites
 
 
 class SuiteEval:

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from truck_env.training.config import budget_of, check_budget, dagger_hyperparams
+from truck_env.training.schema import budget_of, check_budget, dagger_hyperparams
 
 SEED_BASE = 1_000_000
 
@@ -88,7 +88,7 @@ def collect(env_cfg, hp, planner, student, steps: int, seed: int, iteration: int
     every observation is labelled (it follows its plans, so this is cheap); else the student
     acts and a random ``label_frac`` of the rows is labelled each step by a fresh search (or a
     coached label, ``coach``)."""
-    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+    from truck_env.integrations.sb3_vecenv import TruckTrailerVecEnv
 
     obs_all, act_all = [], []
     docked = episodes = 0
@@ -168,7 +168,7 @@ def pretrain_value(model, env_cfg: dict[str, Any], n: int, gamma: float, seed: i
     not start from a random critic. Returns the last 100 Adam steps' mean loss."""
     import torch
 
-    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+    from truck_env.integrations.sb3_vecenv import TruckTrailerVecEnv
 
     steps = 2000
     env = TruckTrailerVecEnv(**{**env_cfg, "num_envs": n})
@@ -247,12 +247,12 @@ def train_dagger(
     verbose: int = 0,
 ) -> dict[str, Any]:
     """Trains one DAgger configuration; returns the run summary (the keys of
-    ``training.sb3.train``'s) written to ``train.json``. A mode without a planner (not
+    ``training.sb3_train.train``'s) written to ``train.json``. A mode without a planner (not
     ``steer`` or ``setpoint``) is refused by ``PlannerPolicy``."""
     import torch
     from stable_baselines3 import PPO
 
-    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+    from truck_env.integrations.sb3_vecenv import TruckTrailerVecEnv
     from truck_env.policies import PlannerPolicy
     from truck_env.training.callbacks import SuiteEval, write_rows, write_summary
 

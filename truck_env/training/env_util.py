@@ -7,13 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from truck_env.training.config import check_start_mix
+from truck_env.training.schema import check_start_mix
 
 
 def make_vec_env(env_cfg: dict[str, Any], seed: int, reward_scale: float = 1.0):
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+    from truck_env.integrations.sb3_vecenv import TruckTrailerVecEnv
 
     if env_cfg.get("start_mix"):
         mix, n_main = check_start_mix(env_cfg, "make_vec_env", "SB3")

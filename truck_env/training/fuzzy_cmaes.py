@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from truck_env import _core
-from truck_env.evaluation.policy import resolve_policies
-from truck_env.evaluation.runner import evaluate
-from truck_env.evaluation.suites import make_suite
+from truck_env.benchmark.resolve import resolve_policies
+from truck_env.benchmark.runner import evaluate
+from truck_env.benchmark.suites import make_suite
 from truck_env.fuzzy import FuzzyController
 
 

@@ -26,9 +26,9 @@ Keys: ``seed``, ``total_timesteps``, ``iterations`` (RLlib) and ``section.key`` 
 ``hyperparams``, ``env``; RLlib: ``training``, ``env``, ``env_runners``, ``model``).
 
 Each trial (a Tune function trainable, ``cpus_per_trial`` CPUs; an RLlib trial also gets a
-CPU per env runner) trains with ``training.sb3.train`` (SB3, backend ``sb3``) or
-``training.rllib.train_rllib`` (``backend = "rllib"`` in the base config), then evaluates the
-final model with ``evaluation.evaluate`` on the fixed suite under the base config's
+CPU per env runner) trains with ``training.sb3_train.train`` (SB3, backend ``sb3``) or
+``training.rllib_train.train_rllib`` (``backend = "rllib"`` in the base config), then evaluates the
+final model with ``benchmark.evaluate`` on the fixed suite under the base config's
 dynamics and tolerance. The driver evaluates the fuzzy baseline on the same cases and writes
 into ``<out>/<name>/`` (``--out``, default ``runs/sweeps``; ``name`` defaults to the sweep
 file's stem): Tune's experiment state and trial directories (each trial's model in
@@ -55,12 +55,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from truck_env.evaluation.policy import resolve_policies
-from truck_env.evaluation.report import SCHEMA, format_markdown, public_report
-from truck_env.evaluation.runner import evaluate
-from truck_env.evaluation.stats import compare
-from truck_env.training.config import eval_kwargs, eval_suite, load_rllib_config, read_toml
-from truck_env.training.config import load_config as load_sb3_config
+from truck_env.benchmark.resolve import resolve_policies
+from truck_env.benchmark.runner import SCHEMA, evaluate
+from truck_env.benchmark.stats import compare
+from truck_env.reporting.report import format_markdown, public_report
+from truck_env.training.schema import eval_kwargs, eval_suite, load_rllib_config, read_toml
+from truck_env.training.schema import load_config as load_sb3_config
 
 __all__ = ["load_sweep", "run_sweep", "write_table"]
 
@@ -173,12 +173,12 @@ def _trial(params: dict[str, Any], *, sweep: dict[str, Any]) -> None:
     t0 = time.perf_counter()
     mode = cfg["env"].get("action_mode", "steer")
     if sweep["backend"] == "rllib":
-        from truck_env.training.rllib import load_policy, train_rllib
+        from truck_env.training.rllib_train import load_policy, train_rllib
 
         summary = train_rllib(cfg, out=run_dir, evaluate_at_end=False)
         policy = load_policy(summary["checkpoint"], mode)
     else:
-        from truck_env.training.sb3 import train
+        from truck_env.training.sb3_train import train
 
         cfg["eval"] = {}  # no periodic evaluation inside: the sweep's suite is the judge
         summary = train(cfg, out=run_dir)
@@ -220,7 +220,7 @@ def run_sweep(
     """Runs (or, with ``resume``, continues) a loaded sweep; writes and returns the table."""
     from ray import tune
 
-    from truck_env.integrations.rllib import ensure_ray
+    from truck_env.integrations.rllib_env import ensure_ray
 
     ensure_ray(address)
     storage = Path(out).resolve()

@@ -1,6 +1,6 @@
 """RLlib training for truck-env (the ``ray`` extra): ``build_algo_config``, ``train_rllib``
-and ``load_policy`` (a checkpoint as an ``evaluation.Policy``). The env's registration with
-RLlib is ``truck_env.integrations.rllib``.
+and ``load_policy`` (a checkpoint as an ``benchmark.Policy``). The env's registration with
+RLlib is ``truck_env.integrations.rllib_env``.
 
 ``truck-env train --backend rllib CONFIG`` trains from a TOML config
 (``baselines/configs/rllib_ppo_*.toml``, read by ``load_config``)::
@@ -19,7 +19,7 @@ RLlib is ``truck_env.integrations.rllib``.
 It writes ``--out`` (``runs/<config>-s<seed>``): ``checkpoint/`` (``Algorithm.save_to_path``),
 ``progress.csv`` (per iteration: env steps, mean episode return, wall time) and
 ``train.json``. ``load_policy(checkpoint)`` turns a checkpoint into an
-``evaluation.Policy`` (the RLModule's ``forward_inference`` on the batched observations, the
+``benchmark.Policy`` (the RLModule's ``forward_inference`` on the batched observations, the
 action distribution's deterministic action, i.e. the Gaussian mean, clipped to [-1, 1]), so
 ``truck-env eval --policy module:function`` is not needed: ``evaluate(load_policy(ckpt),
 suite)`` or ``truck-env train --backend rllib`` (which evaluates at the end) use the same
@@ -37,12 +37,12 @@ from typing import Any
 
 import numpy as np
 
-from truck_env.evaluation.policy import Policy, resolve_policies
-from truck_env.evaluation.report import machine
-from truck_env.evaluation.runner import evaluate
-from truck_env.integrations.rllib import ensure_ray, register
-from truck_env.training.config import eval_kwargs, eval_suite
-from truck_env.training.config import load_rllib_config as load_config
+from truck_env.benchmark.resolve import Policy, resolve_policies
+from truck_env.benchmark.runner import evaluate
+from truck_env.integrations.rllib_env import ensure_ray, register
+from truck_env.reporting.report import machine
+from truck_env.training.schema import eval_kwargs, eval_suite
+from truck_env.training.schema import load_rllib_config as load_config
 
 __all__ = ["RLlibPolicy", "build_algo_config", "load_config", "load_policy", "train_rllib"]
 

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from truck_env.benchmark.suites import SUITES, make_suite
 from truck_env.config import TASK_ARGUMENTS, parse_start
-from truck_env.evaluation.files import MAX_DEPTH, check_depth, read_text_bounded
-from truck_env.evaluation.suites import SUITES, make_suite
+from truck_env.fileio import MAX_DEPTH, check_depth, read_text_bounded
 
 ALGOS = ("PPO", "SAC", "TD3", "DAgger")
 
@@ -29,7 +29,7 @@ ENV_KEYS = {"num_envs", *(k for k in TASK_ARGUMENTS if k != "flc_c"), "start_mix
 
 
 # backend: "sb3" (the default) or "rllib" (training.rllib's configs); init: an SB3 model zip
-# (relative to the config's directory) the run starts from (``training.sb3.train``)
+# (relative to the config's directory) the run starts from (``training.sb3_train.train``)
 TOP_KEYS = {
     "algo", "seed", "total_timesteps", "description", "env", "hyperparams", "eval", "backend",
     "init",
@@ -51,8 +51,8 @@ POSITIVE_HYPERPARAMS = ("n_steps", "batch_size", "n_epochs", "buffer_size")
 
 def read_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, Any]:
     """A TOML file as a dict: ``FileNotFoundError`` if missing, ``ValueError`` naming the file
-    (with TOML's line and column) if malformed, nested deeper than ``files.MAX_DEPTH``, larger
-    than ``MAX_TOML_BYTES`` or not a regular file (``files.read_text_bounded``)."""
+    (with TOML's line and column) if malformed, nested deeper than ``fileio.MAX_DEPTH``, larger
+    than ``MAX_TOML_BYTES`` or not a regular file (``fileio.read_text_bounded``)."""
     p = Path(path)
     text = read_text_bounded(p, what, MAX_TOML_BYTES)
     try:
@@ -318,7 +318,7 @@ def _check_keys(p: str, where: str, got: dict, allowed: set) -> None:
 
 def load_rllib_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Reads and checks an RLlib training config (``backend = "rllib"``; see
-    ``truck_env.training.rllib``)."""
+    ``truck_env.training.rllib_train``)."""
     p = Path(path)
     cfg = read_toml(p)
     _check_keys(str(p), "top-level", cfg, RLLIB_KEYS)

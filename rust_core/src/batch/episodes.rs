@@ -1,5 +1,5 @@
 //! Whole episodes of a Rust-side policy over the batch core, without returning to the caller
-//! between steps: what `truck_env.evaluation`'s per-step vector runner does, step for step,
+//! between steps: what `truck_env.benchmark`'s per-step vector runner does, step for step,
 //! in one call ([`run_episodes`]).
 //!
 //! Every case starts one episode of a [`Batch`] in `NextStep` mode (`reset_to` the case);
@@ -21,7 +21,7 @@ use crate::control::{ActionMode, SetpointTracker};
 use crate::error::{Error, Result};
 use crate::task::{Outcome, TaskConfig, OBS_DIM};
 
-/// One episode's record, as `truck_env.evaluation.runner` builds it.
+/// One episode's record, as `truck_env.benchmark.runner` builds it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EpisodeRecord {
     /// How it ended (never `Running`).
@@ -402,7 +402,7 @@ mod tests {
     use crate::control::{tracker_for, FlcT, FuzzyObsPolicy, PolicyOutput};
     use crate::task::observe;
 
-    /// The per-step runner, as `truck_env.evaluation.runner._run_vector` does it: every env
+    /// The per-step runner, as `truck_env.benchmark.runner._run_vector` does it: every env
     /// stepped until all have ended, nothing dropped.
     fn per_step(
         cfg: TaskConfig,

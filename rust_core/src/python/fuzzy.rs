@@ -249,7 +249,7 @@ impl PyFuzzyPolicy {
     /// Whole episodes in Rust: one from every case (`cases`, shape (n, 4), degrees) of an env
     /// under `config` in `action_mode` (with its inner FLC_C read from `flc_c_fll`, as
     /// `Batch`), this policy (`output`) acting on every step, exactly as the per-step vector
-    /// runner of `truck_env.evaluation` steps it. Returns `(outcomes (n,) uint8, steps (n,)
+    /// runner of `truck_env.benchmark` steps it. Returns `(outcomes (n,) uint8, steps (n,)
     /// int64, final (n, 4) float64, path_length (n,) float64, paths)`, `paths` a list of
     /// `(steps + 1, 2)` arrays with `record_paths`, else None. Releases the GIL; large batches
     /// run on threads (`parallel_threshold`, as `Batch`). `seeds` (one per case): case i's env

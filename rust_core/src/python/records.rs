@@ -13,7 +13,7 @@ use super::convert::not_contiguous;
 use crate::batch::EpisodeRecord;
 use crate::task::Outcome;
 
-/// The records of `n` episodes (`truck_env.evaluation.runner`'s format, keys in its order):
+/// The records of `n` episodes (`truck_env.benchmark.runner`'s format, keys in its order):
 /// `case` `i`, `start` (row `i` of `cases`), `outcome` (the name of `codes[i]`), `steps`,
 /// `final` (row `i` of `final_state`), `path_length`, `path_ratio` (`path_length /
 /// straight[i]`, `None` where `straight[i]` is not positive), `docking_error` (`sqrt(xf^2 +
