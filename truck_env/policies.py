@@ -1,4 +1,5 @@
-"""The fuzzy baselines as policies with Stable-Baselines3's ``predict`` signature.
+"""The policies on the core's controllers, with Stable-Baselines3's ``predict`` signature: the
+fuzzy baselines (the cascade, FLC_T alone) and the reference planner.
 
 - ``CascadedFuzzyPolicy``: FLC_T then FLC_C, outputs theta: for ``action_mode="steer"``.
 - ``FLCTPolicy``: FLC_T alone, outputs beta': for ``"setpoint"`` (the env's inner FLC_C closes

@@ -1,7 +1,7 @@
 """CI gates over a benchmark report: the regression gate against a stored report, the
 ``--min-success`` gate's per-entry reasons, the JUnit XML and the Markdown job summary, and the
 file helpers they use (``truck-env eval --baseline/--junit/--write-baseline``; the bounded
-reads and the writes that never replace what is not a regular file are ``files``').
+reads and the writes that never replace what is not a regular file are ``truck_env.fileio``').
 
 ## Regression gate (``gate``)
 
