@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from truck_env.evaluation import Policy, evaluate, format_table, make_suite, resolve_policies
+from truck_env.benchmark import Policy, evaluate, make_suite, resolve_policies
+from truck_env.reporting import format_table
 
 
 def proportional(obs: np.ndarray) -> np.ndarray:
@@ -45,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     if importlib.util.find_spec("matplotlib") is None:
         print("success maps skipped: pip install 'truck-env[plot]'")
         return 0
-    from truck_env.evaluation.plots import plot_report
+    from truck_env.reporting.plots import plot_report
 
     for path in plot_report(grid, Path(args.out)):
         print(f"wrote {path}")

@@ -30,13 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     from stable_baselines3 import PPO
 
     from truck_env import TruckTrailerVecEnv
-    from truck_env.evaluation import (
-        evaluate,
-        format_table,
-        make_suite,
-        resolve_policies,
-        sb3_policy,
-    )
+    from truck_env.benchmark import evaluate, make_suite, resolve_policies, sb3_policy
+    from truck_env.reporting import format_table
 
     venv = TruckTrailerVecEnv(num_envs=16, action_mode="setpoint", start="hard")
     n_steps = 128 if args.quick else 256  # a rollout of 16 envs x n_steps per update

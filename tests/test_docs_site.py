@@ -63,7 +63,7 @@ def test_api_reference_covers_every_public_name(site):
     ids = set(re.findall(r'id="([\w.]+)"', page))
     for name in truck_env.__all__:
         assert f"truck_env.{name}" in ids, name
-    assert "truck_env.integrations.sb3.TruckTrailerVecEnv" in ids
+    assert "truck_env.integrations.sb3_vecenv.TruckTrailerVecEnv" in ids
     assert "truck_env.cli.main" in ids
 
 

@@ -117,7 +117,7 @@ def test_vector_env_infos_are_sync_vector_envs_with_the_same_keys_every_step():
 
 
 def test_sb3_adapter_infos_have_the_single_envs_keys_and_types():
-    from truck_env.integrations.sb3 import TruckTrailerVecEnv
+    from truck_env.integrations.sb3_vecenv import TruckTrailerVecEnv
 
     vec = TruckTrailerVecEnv(2, max_episode_steps=15, randomize=RANDOMIZE)
     vec.set_options({"state": DOCKS})

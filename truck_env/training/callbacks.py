@@ -1,4 +1,4 @@
-"""What a run records while it trains (shared by ``training.sb3`` and ``training.distill``):
+"""What a run records while it trains (shared by ``training.sb3_train`` and ``training.distill``):
 the periodic evaluation on the ``[eval]`` suites beside the fuzzy baseline (``SuiteEval``,
 ``eval_callback``, which also keeps the best checkpoint), the learning curve
 (``evaluations.csv``) and the run summary (``train.json``)."""
@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from truck_env.evaluation.policy import resolve_policies, sb3_policy
-from truck_env.evaluation.report import machine
-from truck_env.evaluation.runner import evaluate
-from truck_env.training.config import eval_kwargs, eval_suites
+from truck_env.benchmark.resolve import resolve_policies, sb3_policy
+from truck_env.benchmark.runner import evaluate
+from truck_env.reporting.report import machine
+from truck_env.training.schema import eval_kwargs, eval_suites
 
 
 class SuiteEval:

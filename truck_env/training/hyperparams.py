@@ -1,6 +1,6 @@
 """``[hyperparams]`` of an SB3 config as the algorithm's constructor arguments
 (``algo_kwargs``): RL Zoo schedule strings, action noise, the mirrored replay buffer and the
-reward scale (shared by ``training.sb3`` and ``training.distill``'s PPO fine-tune)."""
+reward scale (shared by ``training.sb3_train`` and ``training.distill``'s PPO fine-tune)."""
 
 from __future__ import annotations
 
