@@ -8,8 +8,6 @@ import pytest
 
 import truck_env  # noqa: F401  (registers truck_env/TruckTrailer-v0)
 
-ENV_ID = "truck_env/TruckTrailer-v0"
-
 
 @pytest.fixture(autouse=True)
 def _in_tmp(tmp_path, monkeypatch):

@@ -3,13 +3,13 @@ function as ``(obs, states, episode_starts)``), then behaviour cloning (BC) from
 
 import gymnasium as gym
 import numpy as np
-from conftest import ENV_ID
 from imitation.algorithms import bc
 from imitation.data import rollout
 from imitation.data.wrappers import RolloutInfoWrapper
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from truck_env.config import ENV_ID
 from truck_env.policies import CascadedFuzzyPolicy
 
 

@@ -4,8 +4,9 @@ every step is what it needs), then the dataset is created, loaded and its env re
 import gymnasium as gym
 import minari
 import numpy as np
-from conftest import ENV_ID
 from minari import DataCollector
+
+from truck_env.config import ENV_ID
 
 
 def test_record_infos_create_load_and_recover():

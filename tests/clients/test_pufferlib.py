@@ -3,7 +3,8 @@ flattens the spaces into PufferLib's arrays and keeps the env's infos."""
 
 import gymnasium as gym
 import numpy as np
-from conftest import ENV_ID
+
+from truck_env.config import ENV_ID
 
 
 def test_gymnasium_emulation():

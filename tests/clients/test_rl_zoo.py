@@ -5,7 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from conftest import ENV_ID
+from truck_env.config import ENV_ID
 
 HYPERPARAMS = f"""
 {ENV_ID}:

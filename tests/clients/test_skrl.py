@@ -3,8 +3,9 @@ step it (torch tensors in and out)."""
 
 import gymnasium as gym
 import torch
-from conftest import ENV_ID
 from skrl.envs.wrappers.torch import wrap_env
+
+from truck_env.config import ENV_ID
 
 
 def _run(env, n):

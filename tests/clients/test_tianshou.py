@@ -1,9 +1,10 @@
 """Tianshou: a short PPO run with its high-level API on the registered env id."""
 
-from conftest import ENV_ID
 from tianshou.highlevel.config import OnPolicyTrainingConfig
 from tianshou.highlevel.env import EnvFactoryRegistered, VectorEnvType
 from tianshou.highlevel.experiment import ExperimentConfig, PPOExperimentBuilder
+
+from truck_env.config import ENV_ID
 
 
 def test_short_ppo():

@@ -4,9 +4,10 @@ TorchRL's info readers need every info value to have a dtype and be numeric, hen
 
 import gymnasium as gym
 import torch
-from conftest import ENV_ID
 from torchrl.collectors import Collector
 from torchrl.envs import GymEnv, GymWrapper, check_env_specs
+
+from truck_env.config import ENV_ID
 
 KW = dict(outcome_name=False, max_episode_steps=40)
 
