@@ -35,6 +35,16 @@ OBS_BOUND = float(_core.OBS_BOUND)
 
 DEFAULT_MAX_EPISODE_STEPS = _core.TaskConfig().max_episode_steps
 ENV_ID = "truck_env/TruckTrailer-v0"
+#: Registered variants of ``ENV_ID`` with the task's mode and dynamics as defaults (the RL Zoo
+#: keys its hyperparameter files by env id, one entry per id: ``hyperparams/*.yml``).
+ENV_VARIANTS = {
+    "truck_env/TruckTrailerSetpoint-v0": {"action_mode": "setpoint", "dynamics": "paper"},
+    "truck_env/TruckTrailerSetpointKinematic-v0": {
+        "action_mode": "setpoint",
+        "dynamics": "kinematic",
+    },
+    "truck_env/TruckTrailerSteer-v0": {"action_mode": "steer", "dynamics": "paper"},
+}
 STATE_NAMES = ("x", "y", "alpha", "beta")
 #: Outcome names by the core's outcome code (``_core.Batch.outcomes()``): 0 is a running episode.
 OUTCOMES: tuple[str, ...] = tuple(_core.OUTCOMES)
