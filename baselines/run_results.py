@@ -65,6 +65,19 @@ VALIDATION = [
 ]
 #: (mode, dynamics) that get a shipped agent; any algorithm may win.
 SHIP = (("setpoint", "paper"), ("setpoint", "kinematic"), ("steer", "paper"), ("residual", "paper"))
+#: Configs named ``*_scratch``: recipes trained from scratch (no planner, no demonstrations, no
+#: transfer) that are kept out of ``SHIP``'s choice (the shipped agents stay what they are) and
+#: ship on their own as ``<algo>_<mode>_<dynamics>_scratch.zip``, if a run of theirs has the
+#: best validation score of every from-scratch run of that mode and dynamics.
+SCRATCH = "_scratch"
+#: Issue 32's bars per (mode, dynamics, algorithms): the 5-seed mean on `hard` at least
+#: ``hard`` (setpoint: the ceiling minus 0.02), every seed at least 0.99 on `random` strict, sd
+#: on `hard` at most 0.02.
+SCRATCH_TARGETS = (
+    ("setpoint", "paper", ("PPO", "SAC", "TD3"), "ceiling"),
+    ("setpoint", "kinematic", ("PPO", "SAC", "TD3"), "ceiling"),
+    ("steer", "paper", ("PPO", "SAC"), 0.95),
+)
 BASELINES = ("fuzzy", "fuzzy-tuned", "flc-t")
 #: The action mode whose labels bound a mode (residual steers through FLC_C like setpoint).
 LABEL_MODE = {"setpoint": "setpoint", "residual": "setpoint", "steer": "steer"}
@@ -273,7 +286,8 @@ def _ship(runs: list[dict], runs_dir: Path, previous: dict) -> dict:
     models.mkdir(exist_ok=True)
     shipped = {}
     for mode, dyn in SHIP:
-        cands = [r for r in runs if r["mode"] == mode and r["dynamics"] == dyn]
+        cands = [r for r in runs if r["mode"] == mode and r["dynamics"] == dyn
+                 and not r["config"].endswith(SCRATCH)]  # fmt: skip
         if not cands:
             if f"{mode} {dyn}" in previous:
                 shipped[f"{mode} {dyn}"] = previous[f"{mode} {dyn}"]
@@ -299,6 +313,91 @@ def _ship(runs: list[dict], runs_dir: Path, previous: dict) -> dict:
             "validation": {v[0]: best["metrics"][v[0]]["success_rate"] for v in VALIDATION},
         }  # fmt: skip
     return shipped
+
+
+def _is_scratch(name: str) -> bool:
+    """A config trained from scratch: an SB3 algorithm, no ``init`` (DAgger distils the planner,
+    a fine-tune starts from another agent)."""
+    cfg = load_config(HERE / "configs" / f"{name}.toml")
+    return cfg["algo"] in ("PPO", "SAC", "TD3") and "init" not in cfg
+
+
+def _ship_scratch(runs: list[dict], runs_dir: Path, previous: dict) -> dict:
+    """Per (mode, dynamics) of a ``*_scratch`` config: the from-scratch run with the best mean
+    over the validation suites; copied to ``baselines/models/<algo>_<mode>_<dynamics>_scratch
+    .zip`` only if it is a ``*_scratch`` config's (else the record names the run that stays the
+    best from scratch, and nothing is shipped)."""
+    models = HERE / "models"
+    out = {}
+    keys = sorted({(r["mode"], r["dynamics"]) for r in runs if r["config"].endswith(SCRATCH)})
+    for mode, dyn in keys:
+        cands = [r for r in runs if r["mode"] == mode and r["dynamics"] == dyn
+                 and _is_scratch(r["config"])]  # fmt: skip
+        best = max(cands, key=lambda r: (_val_score(r), -r["seed"]))
+        rec = {
+            "config": best["config"], "algo": best["algo"], "seed": best["seed"], "mode": mode,
+            "dynamics": dyn,
+            "validation": {v[0]: best["metrics"][v[0]]["success_rate"] for v in VALIDATION},
+        }  # fmt: skip
+        key = f"{mode} {dyn}"
+        if not best["config"].endswith(SCRATCH):
+            out[key] = dict(rec, path=None)
+            continue
+        src = runs_dir / f"{best['config']}-s{best['seed']}" / "model.zip"
+        dest = models / f"{best['algo'].lower()}_{mode}_{dyn}{SCRATCH}.zip"
+        if not src.is_file():  # a fresh clone: the shipped file and its record stay
+            if key in previous:
+                out[key] = previous[key]
+            print(f"warning: {src} missing (a fresh clone?); {key} from scratch not reshipped")
+            continue
+        for old in models.glob(f"*_{mode}_{dyn}{SCRATCH}.zip"):
+            if old != dest:
+                old.unlink()
+        shutil.copyfile(src, dest)
+        out[key] = dict(rec, path=str(dest.relative_to(HERE.parent)))
+    return out
+
+
+def _scratch_lines(runs: list[dict], scratch: dict, ceil: dict) -> list[str]:
+    """The from-scratch section: what ships, then issue 32's targets per from-scratch config
+    of the targeted (algorithm, mode, dynamics), each met or missed with its figures."""
+
+    def ok(b: bool) -> str:
+        return "met" if b else "missed"
+
+    lines = []
+    for k, v in scratch.items():
+        val = ", ".join(f"{a} {b:.3f}" for a, b in v["validation"].items())
+        if v.get("path"):
+            lines.append(f"- {k}: `{v['path']}` = `{v['config']}` seed {v['seed']} "
+                         f"(validation: {val})")  # fmt: skip
+        else:
+            lines.append(f"- {k}: nothing shipped; the best from-scratch run on validation is "
+                         f"still `{v['config']}` seed {v['seed']} ({val})")  # fmt: skip
+    lines += ["", "Targets (from scratch; every seed at least 0.99 on `random` strict, the mean "
+              "on `hard` at least the bar, sd on `hard` at most 0.02; the issue asks for 5 "
+              "seeds):", ""]  # fmt: skip
+    for mode, dyn, algos, bar in SCRATCH_TARGETS:
+        bar_v = (ceil.get((dyn, mode, "hard")) or 0) - 0.02 if bar == "ceiling" else bar
+        for algo in algos:
+            names = sorted({r["config"] for r in runs if r["algo"] == algo and r["mode"] == mode
+                            and r["dynamics"] == dyn and _is_scratch(r["config"])})  # fmt: skip
+            if not names:
+                lines.append(f"- {algo} {mode} {dyn}: no from-scratch config (missed)")
+            for name in names:
+                rs = sorted((r for r in runs if r["config"] == name), key=lambda r: r["seed"])
+                strict = [r["metrics"]["random strict"]["success_rate"] for r in rs]
+                hard = [r["metrics"]["hard"]["success_rate"] for r in rs]
+                sd = float(np.std(hard, ddof=1)) if len(hard) > 1 else float("nan")
+                lines.append(
+                    f"- {algo} {mode} {dyn}, `{name}` ({len(rs)} seeds"
+                    + ("" if len(rs) >= 5 else ", fewer than 5: missed")
+                    + f"): `random` strict per seed {', '.join(f'{x:.3f}' for x in strict)} "
+                    f"(min {min(strict):.3f}: {ok(min(strict) >= 0.99)}); `hard` mean "
+                    f"{np.mean(hard):.3f} against {bar_v:.3f} ({ok(np.mean(hard) >= bar_v)}); "
+                    f"sd {sd:.3f} ({ok(sd <= 0.02)})"
+                )
+    return lines
 
 
 def _compare_shipped(info: dict) -> list[dict]:
@@ -525,6 +624,9 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
     if not isinstance(previous, dict) or any("mode" not in v for v in previous.values()):
         previous = {}
     shipped = _ship(runs, runs_dir, previous) if ship else previous
+    prev_scratch = json.loads(prev_path.read_text()).get("shipped_scratch", {}) \
+        if prev_path.is_file() else {}  # fmt: skip
+    scratch = _ship_scratch(runs, runs_dir, prev_scratch) if ship else prev_scratch
     comparisons = {k: _compare_shipped(v) for k, v in shipped.items()}
     robust = _robustness(shipped) if shipped else []
     _plot(runs, ceil, out / "learning_curves.png")
@@ -532,7 +634,8 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
     (out / "results.json").write_text(json.dumps({
         "machine": mach, "suites": SUITES, "validation": VALIDATION,
         "runs": [{k: v for k, v in r.items() if k != "evaluations"} for r in runs],
-        "shipped": shipped, "comparisons": comparisons, "robustness": robust,
+        "shipped": shipped, "shipped_scratch": scratch, "comparisons": comparisons,
+        "robustness": robust,
         "ceilings": {" ".join(k): v for k, v in ceil.items()},
         "baselines": {f"{k[0]} ({k[1]})": v for k, v in baselines.items()},
     }, indent=1, default=str))  # fmt: skip
@@ -680,7 +783,11 @@ def report(runs: list[dict], out: Path, runs_dir: Path, *, ship: bool, all_names
             lines.append(f"| {r['policy']} | {r['mode']} | {r['dynamics']} | "
                          f"{r['nominal']:.3f} | " + " | ".join(cells) + " |")  # fmt: skip
     lines += ["", "## Issue 15's targets (from the runs above)", ""]
-    lines += _targets(runs, shipped, comparisons, ceil)
+    lines += _targets([r for r in runs if not r["config"].endswith(SCRATCH)], shipped,
+                      comparisons, ceil)  # fmt: skip
+    if scratch:
+        lines += ["", "## From scratch (no planner, no demonstrations, no transfer)", ""]
+        lines += _scratch_lines(runs, scratch, ceil)
     lines += ["", "![learning curves](learning_curves.png)", ""]
     (out / "RESULTS.md").write_text("\n".join(lines))
     print(f"wrote {out / 'RESULTS.md'}")

@@ -283,6 +283,56 @@ def test_run_results_targets_lines():
     assert "below on random (not met); above it on `hard`: 0.900 against 0.800" in text
 
 
+def test_run_results_from_scratch_ships_apart(tmp_path, monkeypatch):
+    """``*_scratch`` configs stay out of the shipped agents' choice and ship as
+    ``<algo>_<mode>_<dyn>_scratch.zip`` only when one of their runs is the best from-scratch
+    run on validation; fine-tunes (``init``) and DAgger never count as from scratch."""
+    rr = _run_results()
+    (tmp_path / "models").mkdir()
+    (tmp_path / "configs").symlink_to(_configs_dir())
+    monkeypatch.setattr(rr, "HERE", tmp_path)
+
+    def run(config, algo, dyn, seed, vh, hard=0.9, strict=1.0):
+        m = {"val hard": vh, "val random strict": 1.0, "hard": hard, "random strict": strict}
+        (tmp_path / "runs" / f"{config}-s{seed}").mkdir(parents=True, exist_ok=True)
+        (tmp_path / "runs" / f"{config}-s{seed}" / "model.zip").write_text(f"{config} {seed}")
+        metrics = {k: {"success_rate": v} for k, v in m.items()}
+        return {"config": config, "algo": algo, "mode": "setpoint", "dynamics": dyn,
+                "seed": seed, "metrics": metrics}  # fmt: skip
+
+    runs = [run("td3_setpoint_paper", "TD3", "paper", 0, 0.97),
+            run("td3_setpoint_paper_scratch", "TD3", "paper", 0, 0.98, hard=0.95, strict=0.995),
+            run("td3_setpoint_paper_scratch", "TD3", "paper", 1, 0.96, hard=0.93, strict=0.98),
+            run("td3_setpoint_kinematic_ft", "TD3", "kinematic", 0, 0.99),
+            run("td3_setpoint_kinematic_scratch", "TD3", "kinematic", 0, 0.95),
+            run("ppo_setpoint_kinematic", "PPO", "kinematic", 0, 0.96)]  # fmt: skip
+    shipped = rr._ship(runs, tmp_path / "runs", {})
+    assert shipped["setpoint paper"]["config"] == "td3_setpoint_paper"  # not the scratch run
+    scratch = rr._ship_scratch(runs, tmp_path / "runs", {})
+    assert scratch["setpoint paper"]["path"].endswith("td3_setpoint_paper_scratch.zip")
+    assert (tmp_path / "models" / "td3_setpoint_paper_scratch.zip").read_text() == (
+        "td3_setpoint_paper_scratch 0"
+    )
+    # kinematic: the fine-tune does not count, the old PPO run beats the new one: nothing ships
+    assert scratch["setpoint kinematic"] == {
+        "config": "ppo_setpoint_kinematic", "algo": "PPO", "seed": 0, "mode": "setpoint",
+        "dynamics": "kinematic", "path": None,
+        "validation": {"val hard": 0.96, "val random strict": 1.0},
+    }  # fmt: skip
+    assert not list((tmp_path / "models").glob("*kinematic_scratch.zip"))
+    ceil = {("paper", "setpoint", "hard"): 0.967, ("kinematic", "setpoint", "hard"): 0.963,
+            ("paper", "steer", "hard"): 0.992}  # fmt: skip
+    text = "\n".join(rr._scratch_lines(runs, scratch, ceil))
+    assert (
+        "- TD3 setpoint paper, `td3_setpoint_paper_scratch` (2 seeds, fewer than 5: missed): "
+        "`random` strict per seed 0.995, 0.980 (min 0.980: missed); `hard` mean 0.940 against "
+        "0.947 (missed); sd 0.014 (met)" in text
+    )
+    assert "td3_setpoint_kinematic_ft" not in text
+    assert "- SAC steer paper: no from-scratch config (missed)" in text
+    assert "still `ppo_setpoint_kinematic` seed 0" in text
+
+
 def _configs_dir():
     from pathlib import Path
 
