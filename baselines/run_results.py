@@ -70,7 +70,7 @@ SHIP = (("setpoint", "paper"), ("setpoint", "kinematic"), ("steer", "paper"), ("
 #: ship on their own as ``<algo>_<mode>_<dynamics>_scratch.zip``, if a run of theirs has the
 #: best validation score of every from-scratch run of that mode and dynamics.
 SCRATCH = "_scratch"
-#: Issue 32's bars per (mode, dynamics, algorithms): the 5-seed mean on `hard` at least
+#: The from-scratch targets per (mode, dynamics, algorithms): the 5-seed mean on `hard` at least
 #: ``hard`` (setpoint: the ceiling minus 0.02), every seed at least 0.99 on `random` strict, sd
 #: on `hard` at most 0.02.
 SCRATCH_TARGETS = (
@@ -359,7 +359,7 @@ def _ship_scratch(runs: list[dict], runs_dir: Path, previous: dict) -> dict:
 
 
 def _scratch_lines(runs: list[dict], scratch: dict, ceil: dict) -> list[str]:
-    """The from-scratch section: what ships, then issue 32's targets per from-scratch config
+    """The from-scratch section: what ships, then the from-scratch targets per config
     of the targeted (algorithm, mode, dynamics), each met or missed with its figures."""
 
     def ok(b: bool) -> str:
@@ -374,9 +374,9 @@ def _scratch_lines(runs: list[dict], scratch: dict, ceil: dict) -> list[str]:
         else:
             lines.append(f"- {k}: nothing shipped; the best from-scratch run on validation is "
                          f"still `{v['config']}` seed {v['seed']} ({val})")  # fmt: skip
-    lines += ["", "Targets (from scratch; every seed at least 0.99 on `random` strict, the mean "
-              "on `hard` at least the bar, sd on `hard` at most 0.02; the issue asks for 5 "
-              "seeds):", ""]  # fmt: skip
+    lines += ["", "Targets (from scratch, over 5 seeds: every seed at least 0.99 on `random` "
+              "strict, the mean on `hard` at least the bar (setpoint: the ceiling - 0.02), sd "
+              "on `hard` at most 0.02):", ""]  # fmt: skip
     for mode, dyn, algos, bar in SCRATCH_TARGETS:
         bar_v = (ceil.get((dyn, mode, "hard")) or 0) - 0.02 if bar == "ceiling" else bar
         for algo in algos:
