@@ -14,7 +14,12 @@ from truck_env.evaluation.policy import sb3_class
 sb3 = pytest.importorskip("stable_baselines3")
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = json.loads((ROOT / "baselines/results/results.json").read_text())["shipped"]
+_RESULTS = json.loads((ROOT / "baselines/results/results.json").read_text())
+# the shipped agents, and the from-scratch ones shipped beside them (``*_scratch.zip``)
+SHIPPED = {
+    **_RESULTS["shipped"],
+    **{f"{k} scratch": v for k, v in _RESULTS.get("shipped_scratch", {}).items() if v["path"]},
+}
 
 
 def test_every_shipped_file_is_listed_and_every_listed_file_is_shipped():
