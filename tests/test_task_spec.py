@@ -102,11 +102,11 @@ def test_an_option_the_core_takes_passes_through(monkeypatch):
 
 
 def test_bad_task_arguments_name_the_field():
-    with pytest.raises(TypeError, match=r"unknown task argument 'wind'"):
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'wind': not a task argument"):
         TaskSpec.of(wind=3.0)
-    with pytest.raises(TypeError, match=r"unknown task argument 'wind'"):
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'wind': not a task argument"):
         TruckTrailerVectorEnv(2, wind=3.0)
-    with pytest.raises(TypeError, match=r"unknown task argument 'reset_x'"):
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'reset_x': not a task argument"):
         TruckTrailerEnv(reset_x=(0.0, 1.0))  # the core's own keyword, set through start
     with pytest.raises(TypeError, match=r"task must be a TaskSpec"):
         TruckTrailerEnv("steer")
@@ -122,3 +122,9 @@ def test_the_value_is_frozen_and_pickles():
     assert again == task and again.config.start == task.config.start
     env = pickle.loads(pickle.dumps(TruckTrailerEnv(task)))
     assert env.task == task
+
+
+def test_an_unknown_keyword_reads_as_pythons_own_error():
+    # TorchRL's GymEnv passes frameskip and retries without it on exactly this wording.
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'frameskip'"):
+        gym.make("truck_env/TruckTrailer-v0", frameskip=1)

@@ -36,6 +36,16 @@ OBS_BOUND = float(_core.OBS_BOUND)
 
 DEFAULT_MAX_EPISODE_STEPS = _core.TaskConfig().max_episode_steps
 ENV_ID = "truck_env/TruckTrailer-v0"
+#: Registered variants of ``ENV_ID`` with the task's mode and dynamics as defaults (the RL Zoo
+#: keys its hyperparameter files by env id, one entry per id: ``hyperparams/*.yml``).
+ENV_VARIANTS = {
+    "truck_env/TruckTrailerSetpoint-v0": {"action_mode": "setpoint", "dynamics": "paper"},
+    "truck_env/TruckTrailerSetpointKinematic-v0": {
+        "action_mode": "setpoint",
+        "dynamics": "kinematic",
+    },
+    "truck_env/TruckTrailerSteer-v0": {"action_mode": "steer", "dynamics": "paper"},
+}
 STATE_NAMES = ("x", "y", "alpha", "beta")
 #: Outcome names by the core's outcome code (``_core.Batch.outcomes()``): 0 is a running episode.
 OUTCOMES: tuple[str, ...] = tuple(_core.OUTCOMES)
@@ -327,7 +337,12 @@ class TaskSpec:
         for name, value in self.options.items():
             if name not in OPTIONS:
                 allowed = ", ".join(TASK_ARGUMENTS)
-                raise TypeError(f"unknown task argument {name!r}: allowed {allowed}")
+                # Python's own wording for an unknown keyword: wrappers that probe a
+                # constructor (TorchRL's GymEnv with ``frameskip``) match on it and retry.
+                raise TypeError(
+                    f"got an unexpected keyword argument {name!r}: not a task argument "
+                    f"(allowed {allowed})"
+                )
             form = OPTION_FORMS.get(name)
             kept, keywords = form(value) if form else (value, {name: value})
             if kept is not None:
