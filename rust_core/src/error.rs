@@ -42,6 +42,10 @@ pub enum Error {
     /// A fuzzy engine that is not well formed.
     #[error("invalid fuzzy engine: {0}")]
     Engine(String),
+    /// An ONNX policy that cannot be loaded or run (feature `onnx`).
+    #[cfg(feature = "onnx")]
+    #[error("{0}")]
+    Onnx(#[from] crate::onnx::OnnxError),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

@@ -10,6 +10,8 @@ pub mod error;
 pub mod fuzzy;
 pub mod infeasible;
 pub mod isa;
+#[cfg(feature = "onnx")]
+pub mod onnx;
 pub mod planner;
 pub mod seeding;
 pub mod task;

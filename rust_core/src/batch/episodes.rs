@@ -153,6 +153,37 @@ pub fn run_episodes_blocks<B>(
 where
     B: Fn(&[f32], &[bool], &mut [f64]) + Sync,
 {
+    try_run_episodes_blocks(
+        cfg,
+        mode,
+        tracker,
+        |o: &[f32], l: &[bool], a: &mut [f64]| {
+            policy(o, l, a);
+            Ok(())
+        },
+        cases_deg,
+        seeds,
+        record_paths,
+        parallel_threshold,
+    )
+}
+
+/// [`run_episodes_blocks`] with a block policy that may fail (an ONNX graph's run): its
+/// error ends the run (the first one, on threads) and is returned.
+#[allow(clippy::too_many_arguments)]
+pub fn try_run_episodes_blocks<B>(
+    cfg: TaskConfig,
+    mode: ActionMode,
+    tracker: Option<Arc<dyn SetpointTracker>>,
+    policy: B,
+    cases_deg: &[f64],
+    seeds: Option<&[u64]>,
+    record_paths: bool,
+    parallel_threshold: usize,
+) -> Result<Vec<EpisodeRecord>>
+where
+    B: Fn(&[f32], &[bool], &mut [f64]) -> Result<()> + Sync,
+{
     // Many cases on several threads: independent batches of consecutive cases, one serial
     // run each, side by side. An env's arithmetic does not depend on its batch (the SIMD
     // lanes are independent, `Batch::retain` changes no running env), and each case keeps its
@@ -218,7 +249,7 @@ fn run_one_batch<B>(
     parallel_threshold: usize,
 ) -> Result<Vec<EpisodeRecord>>
 where
-    B: Fn(&[f32], &[bool], &mut [f64]) + Sync,
+    B: Fn(&[f32], &[bool], &mut [f64]) -> Result<()> + Sync,
 {
     let mut act_tuner = Tuner::default();
     let threads = rayon::current_num_threads() > 1;
@@ -236,14 +267,14 @@ where
                         obs.par_chunks(OBS_DIM * ACT_CHUNK)
                             .zip(live.par_chunks(ACT_CHUNK)),
                     )
-                    .for_each(act);
+                    .try_for_each(act)?;
             } else {
-                act((actions, (obs, live)));
+                act((actions, (obs, live)))?;
             }
             let ns = t0.map_or(0, |t| t.elapsed().as_nanos() as u64);
             act_tuner.record(par, probe, ns);
         } else {
-            act((actions, (obs, live)));
+            act((actions, (obs, live)))?;
         }
         Ok(())
     };

@@ -51,7 +51,8 @@ use crate::task::{
     TaskConfig, OBS_DIM,
 };
 pub use episodes::{
-    run_episodes, run_episodes_blocks, run_episodes_seeded, run_episodes_with, EpisodeRecord,
+    run_episodes, run_episodes_blocks, run_episodes_seeded, run_episodes_with,
+    try_run_episodes_blocks, EpisodeRecord,
 };
 use kernel::{Lanes, Shared};
 use tuner::Tuner;
