@@ -9,6 +9,7 @@ from gymnasium.envs.registration import register, registry
 from truck_env._core import __version__ as _core_version
 from truck_env.config import DEFAULT_MAX_EPISODE_STEPS, ENV_ID, Params
 from truck_env.env import TruckTrailerEnv
+from truck_env.onnx import OnnxPolicy
 from truck_env.vector import TruckTrailerVectorEnv
 
 __version__ = _core_version
@@ -23,7 +24,14 @@ if ENV_ID not in registry:
 
 # TruckTrailerVecEnv (the SB3 adapter) is not in __all__: ``from truck_env import *`` must not
 # import stable-baselines3 and torch.
-__all__ = ["ENV_ID", "Params", "TruckTrailerEnv", "TruckTrailerVectorEnv", "__version__"]
+__all__ = [
+    "ENV_ID",
+    "OnnxPolicy",
+    "Params",
+    "TruckTrailerEnv",
+    "TruckTrailerVectorEnv",
+    "__version__",
+]
 
 
 def __getattr__(name: str):

@@ -24,6 +24,10 @@ RESET_RANGES: dict[str, tuple[tuple[float, float], ...]]
 BATCH_KERNEL: str
 #: The planner's actions are multiples of 1 / PLANNER_ACTION_SCALE (16384): exact in float32.
 PLANNER_ACTION_SCALE: float
+#: The default size cap of an ONNX policy file, in bytes (64 MiB).
+ONNX_MAX_BYTES: int
+#: The metadata key of an ONNX policy's action mode ("truck_env.action_mode").
+ONNX_MODE_KEY: str
 
 State = tuple[float, float, float, float]
 #: A start box: (x, y, alpha, beta), each (lo, hi), degrees.
@@ -257,6 +261,41 @@ class FuzzyPolicy:
         npt.NDArray[np.float64],
         list[npt.NDArray[np.float64]] | None,
     ]: ...
+
+class OnnxPolicy:
+    """An ONNX policy graph (truck_core::onnx, run by tract): observations (n, 4) float32 to
+    actions (n, 1) float32, compiled for blocks of ``block_rows`` rows (zero-padded), so an
+    observation's action does not depend on its batch. Every refusal (file over
+    ``max_bytes``, not ONNX, an unsupported operator, another signature) is a one-line
+    ValueError naming the file."""
+
+    def __init__(self, path: str, max_bytes: int = ...) -> None: ...
+    @staticmethod
+    def from_bytes(data: bytes, name: str = "<bytes>") -> OnnxPolicy: ...
+    @property
+    def metadata(self) -> dict[str, str]:
+        """The model's ``metadata_props``."""
+    @property
+    def block_rows(self) -> int: ...
+    def act(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        """Actions (n, 1) for observations (n, 4); the GIL released."""
+    def run_episodes(
+        self,
+        config: TaskConfig,
+        cases: npt.NDArray[np.float64],
+        action_mode: str,
+        flc_c_fll: str | None = None,
+        record_paths: bool = False,
+        parallel_threshold: int = 1024,
+        seeds: list[int] | None = None,
+    ) -> tuple[
+        npt.NDArray[np.uint8],
+        npt.NDArray[np.int64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        list[npt.NDArray[np.float64]] | None,
+    ]:
+        """Whole fused episodes, as ``FuzzyPolicy.run_episodes`` (the same tuple)."""
 
 class Planner:
     """The reference planner (truck_core::planner) for one task and action mode

@@ -12,15 +12,19 @@ Policies (``resolve_policies``):
   ``tol_x``, ``tol_alpha``, ``max_steps``), so it is built for one dynamics.
 - ``module:function``: any callable on batched observations ``(n, 4)`` returning actions
   ``(n, 1)`` (or ``(n,)``), in action mode ``mode``; an object with SB3's ``predict`` works.
+- a ``.onnx`` path (``--model`` or ``--policy``): an ONNX policy graph (observations
+  ``(n, 4)`` float32 to actions ``(n, 1)``), run in Rust by ``truck_env.onnx.OnnxPolicy``
+  without PyTorch; its mode from its metadata or ``mode``. Loading runs no code.
 - a ``.zip`` path (``--model``): a Stable-Baselines3 model, ``predict(obs,
   deterministic=True)``; the algorithm is ``algo`` or the first of PPO, SAC, TD3, A2C, DDPG
   that loads the file. SB3 unpickles the zip: loading runs whatever it contains. With
   ``safe_load`` (``--safe-load``) it is read by ``safe_model.load_safe`` instead, weights
   only, nothing unpickled: the path for untrusted models.
 
-The fuzzy three (``fuzzy``, ``fuzzy-tuned``, ``flc-t``) and the planner carry their controller
-as ``Policy.rust``, so the runner runs their whole episodes in Rust
-(``FLCTPolicy.run_episodes``, ``PlannerPolicy.run_episodes``); the others act from Python each
+The fuzzy three (``fuzzy``, ``fuzzy-tuned``, ``flc-t``), the planner and ONNX policies carry
+their controller as ``Policy.rust``, so the runner runs their whole episodes in Rust
+(``FLCTPolicy.run_episodes``, ``PlannerPolicy.run_episodes``, ``OnnxPolicy.run_episodes``);
+the others act from Python each
 step.
 """
 
@@ -191,6 +195,20 @@ def load_sb3(path: str, algo: str | None, mode: str) -> Policy:
     return sb3_policy(model, mode, f"model:{p.stem}", {"path": str(p), "algo": a})
 
 
+def load_onnx(path: str, mode: str | None) -> Policy:
+    """The policy of an ONNX file (``truck_env.onnx.OnnxPolicy``): its whole episodes run in
+    Rust (``Policy.rust``), nothing of PyTorch imported. The mode is the model's metadata's,
+    or ``mode`` (a contradiction is refused), or ``setpoint``."""
+    from truck_env.onnx import OnnxPolicy
+
+    p = OnnxPolicy(path, mode)
+    source = {"path": str(path), "format": "onnx"}
+    for key in ("algorithm", "dynamics", "version"):
+        if f"truck_env.{key}" in p.metadata:
+            source[key] = p.metadata[f"truck_env.{key}"]
+    return Policy(f"model:{Path(path).stem}", p.mode, p, "onnx", source, rust=p)
+
+
 def _load_callable(spec: str, mode: str) -> Policy:
     module_name, _, attr = spec.partition(":")
     if not module_name or not attr:
@@ -248,6 +266,9 @@ def resolve_policies(
     out: list[Policy] = []
 
     def model(path: str) -> Policy:
+        if path.endswith(".onnx"):
+            # Data, not code: loading is safe whatever --safe-load says.
+            return load_onnx(path, mode)
         if safe_load:
             from truck_env.evaluation.safe_model import load_safe
 
@@ -274,11 +295,11 @@ def resolve_policies(
             return planner_policy("steer" if name == "planner" else "setpoint", task)
         if ":" in name:
             return _load_callable(name, mode or "setpoint")
-        if name.endswith(".zip"):
+        if name.endswith((".zip", ".onnx")):
             return model(name)
         raise ValueError(
             f"unknown policy {name!r}: allowed fuzzy, fuzzy-tuned, flc-t, planner, "
-            "planner-setpoint, module:function or a model .zip"
+            "planner-setpoint, module:function, a model .zip or an ONNX policy .onnx"
         )
 
     for name in compare_with:

@@ -10,6 +10,7 @@
 //! - `batch`: `Batch`;
 //! - `fuzzy`: `Engine` and `FuzzyPolicy`;
 //! - `planner`: `Planner`;
+//! - `onnx`: `OnnxPolicy` (with the cargo feature `onnx`, which the wheel always has);
 //! - `records`: `episode_records` (the evaluation runner's record dicts), `step_infos` (the
 //!   SB3 adapter's info dicts).
 
@@ -18,6 +19,8 @@ mod config;
 mod convert;
 mod episode;
 mod fuzzy;
+#[cfg(feature = "onnx")]
+mod onnx;
 mod planner;
 mod records;
 
@@ -53,6 +56,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<fuzzy::PyEngine>()?;
     m.add_class::<fuzzy::PyFuzzyPolicy>()?;
     m.add_class::<planner::PyPlanner>()?;
+    #[cfg(feature = "onnx")]
+    {
+        m.add_class::<onnx::PyOnnxPolicy>()?;
+        m.add("ONNX_MAX_BYTES", crate::onnx::MAX_BYTES)?;
+        m.add("ONNX_MODE_KEY", crate::onnx::MODE_KEY)?;
+    }
     m.add("PLANNER_ACTION_SCALE", crate::planner::ACTION_SCALE)?;
     m.add_function(wrap_pyfunction!(core_seeds, m)?)?;
     m.add_function(wrap_pyfunction!(records::episode_records, m)?)?;
