@@ -9,9 +9,20 @@ from __future__ import annotations
 import argparse
 import sys
 
-from truck_env.cli import bench, certify, eval, export_safe, paper, rollout, sweep, train, tune
+from truck_env.cli import (
+    bench,
+    certify,
+    eval,
+    export,
+    export_safe,
+    paper,
+    rollout,
+    sweep,
+    train,
+    tune,
+)
 
-COMMANDS = (rollout, eval, certify, export_safe, paper, bench, train, tune, sweep)
+COMMANDS = (rollout, eval, certify, export, export_safe, paper, bench, train, tune, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -309,27 +309,15 @@ def _activation_name(cls) -> str:
     )
 
 
-def export_safe(
-    src: str | os.PathLike, dst: str | os.PathLike, *, mode: str = "setpoint",
-    algo: str | None = None,
-) -> dict[str, Any]:  # fmt: skip
-    """Loads a model you trust with SB3 (which unpickles it) and writes the safe archive:
-    ``policy.pth`` (the policy's ``state_dict``) and ``manifest.json``. Checks first that the
-    safe archive rebuilds the same policy (same actions on random observations). Returns the
-    manifest."""
-    import torch
+def check_exportable(model: Any, algo: str, mode: str, src: str) -> None:
+    """Refuses (``ValueError`` naming ``src``) an SB3 model that ``export_safe`` and
+    ``export.export_onnx`` cannot rebuild: another algorithm than ``SAFE_ALGOS``, spaces
+    other than the env's in ``mode``, ``use_sde``, a custom features extractor."""
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
 
-    if mode not in ACTION_MODES:
-        raise ValueError(f"unknown mode {mode!r}: allowed {', '.join(ACTION_MODES)}")
-    src, dst = Path(src), Path(dst)
-    if not dst.parent.is_dir():
-        raise ValueError(f"export-safe: directory not found: {dst.parent} (for {dst})")
-    model, a = load_sb3_model(str(src), algo)
-    if a not in SAFE_ALGOS:
-        raise ValueError(f"{src}: cannot export {a}: allowed {', '.join(SAFE_ALGOS)}")
+    if algo not in SAFE_ALGOS:
+        raise ValueError(f"{src}: cannot export {algo}: allowed {', '.join(SAFE_ALGOS)}")
     policy = model.policy
-    decl = {"mode": mode, "algo": a}
     env = TruckTrailerEnv(action_mode=mode)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
         raise ValueError(
@@ -343,6 +331,27 @@ def export_safe(
     extractors = [m for m in policy.modules() if isinstance(m, BaseFeaturesExtractor)]
     if not all(type(m) is FlattenExtractor for m in extractors):
         raise ValueError(f"{src}: cannot export a policy with a custom features extractor")
+
+
+def export_safe(
+    src: str | os.PathLike, dst: str | os.PathLike, *, mode: str = "setpoint",
+    algo: str | None = None,
+) -> dict[str, Any]:  # fmt: skip
+    """Loads a model you trust with SB3 (which unpickles it) and writes the safe archive:
+    ``policy.pth`` (the policy's ``state_dict``) and ``manifest.json``. Checks first that the
+    safe archive rebuilds the same policy (same actions on random observations). Returns the
+    manifest."""
+    import torch
+
+    if mode not in ACTION_MODES:
+        raise ValueError(f"unknown mode {mode!r}: allowed {', '.join(ACTION_MODES)}")
+    src, dst = Path(src), Path(dst)
+    if not dst.parent.is_dir():
+        raise ValueError(f"export-safe: directory not found: {dst.parent} (for {dst})")
+    model, a = load_sb3_model(str(src), algo)
+    check_exportable(model, a, mode, str(src))
+    policy = model.policy
+    decl = {"mode": mode, "algo": a}
     decl["net_arch"] = _check_net_arch(policy.net_arch, a, str(src))
     decl["activation"] = _activation_name(policy.activation_fn)
     if a in _N_CRITICS:
