@@ -1,7 +1,7 @@
 # A reusable GitHub Actions composite action: install truck-env and gate a pull request on
 # docking success (`truck-env eval` with --min-success and --baseline), JUnit XML uploaded as
-# an artifact, the Markdown summary appended to the job summary. Models are read with
-# --safe-load unless safe-load is "false". Documented in docs/ci.md; tests/test_gate.py runs
+# an artifact, the Markdown summary appended to the job summary. ONNX models (.onnx) run in
+# Rust without PyTorch; model zips are read with --safe-load unless safe-load is "false". Documented in docs/ci.md; tests/test_gate.py runs
 # the eval step's script with a stand-in `truck-env` and checks the command with the real
 # parser (the action itself cannot run in this repository's CI).
 name: truck-env eval
@@ -11,7 +11,7 @@ inputs:
     description: named policies or module:function, separated by spaces (fuzzy, fuzzy-tuned, flc-t)
     default: fuzzy
   model:
-    description: Stable-Baselines3 model archives to evaluate, separated by spaces
+    description: models to evaluate, separated by spaces; ONNX policies (.onnx, from `truck-env export`, evaluated without PyTorch) or Stable-Baselines3 zips (install PyTorch)
     default: ""
   algo:
     description: the models' algorithm (PPO, SAC, TD3, A2C, DDPG); with safe-load, needed only without a manifest
@@ -77,7 +77,10 @@ runs:
         TE_MODEL: ${{ inputs.model }}
       run: |
         pkg="${TE_WHEEL:-truck-env}"
-        if [ -n "$TE_MODEL" ]; then pkg="${pkg}[sb3]"; fi
+        # ONNX models need nothing more (run in Rust); a model zip needs PyTorch.
+        for m in $TE_MODEL; do
+          case "$m" in *.onnx) ;; *) pkg="${pkg}[sb3]"; break ;; esac
+        done
         python -m pip install "$pkg"
     - name: truck-env eval
       id: eval
@@ -104,8 +107,13 @@ runs:
         set -f  # the space-separated lists are words, not globs
         args=(eval --no-progress --suite "$TE_SUITE" --episodes "$TE_EPISODES" --seed "$TE_SEED" --tolerance "$TE_TOLERANCE")
         for p in $TE_POLICY; do args+=(--policy "$p"); done
-        for m in $TE_MODEL; do args+=(--model "$m"); done
-        if [ -n "$TE_MODEL" ] && [ "$TE_SAFE_LOAD" = "true" ]; then args+=(--safe-load); fi
+        zips=0
+        for m in $TE_MODEL; do
+          args+=(--model "$m")
+          case "$m" in *.onnx) ;; *) zips=1 ;; esac
+        done
+        # ONNX files are data (safe as they are); --safe-load is for model zips.
+        if [ "$zips" = 1 ] && [ "$TE_SAFE_LOAD" = "true" ]; then args+=(--safe-load); fi
         for d in $TE_DYNAMICS; do args+=(--dynamics "$d"); done
         if [ -n "$TE_ALGO" ]; then args+=(--algo "$TE_ALGO"); fi
         if [ -n "$TE_MODE" ]; then args+=(--mode "$TE_MODE"); fi

@@ -613,6 +613,35 @@ def test_action_command_with_a_model_uses_safe_load_and_the_gates(tmp_path):
     assert _parse_eval(argv).safe_load is False
 
 
+def test_action_with_an_onnx_model_installs_and_loads_no_pytorch(tmp_path):
+    # The eval step: ONNX files are data, no --safe-load (nothing to unpickle).
+    argv = _run_action_step(tmp_path, {"model": "agents/setpoint.onnx", "policy": "fuzzy"})
+    args = _parse_eval(argv)
+    assert args.model == ["agents/setpoint.onnx"] and args.safe_load is False
+    argv = _run_action_step(tmp_path, {"model": "agents/a.onnx agents/b.zip"})
+    assert _parse_eval(argv).safe_load is True
+    # The install step: the sb3 extra (PyTorch) only for a model zip.
+    action = yaml.safe_load((ROOT / "action.yml").read_text())
+    (install,) = [s for s in action["runs"]["steps"] if "pip install" in s.get("run", "")]
+    bindir = tmp_path / "pybin"
+    bindir.mkdir()
+    fake = bindir / "python"
+    fake.write_text('#!/bin/sh\nprintf "%s\\0" "$@" > "$ARGS_OUT"\n')
+    fake.chmod(0o755)
+
+    def installed(model: str) -> list[str]:
+        env = {"TE_WHEEL": "", "TE_MODEL": model, "PATH": f"{bindir}:{os.environ['PATH']}",
+               "ARGS_OUT": str(tmp_path / "pip")}  # fmt: skip
+        r = subprocess.run(["bash", "-e", "-c", install["run"]], env=env, capture_output=True,
+                           text=True, cwd=tmp_path)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        return (tmp_path / "pip").read_text().split("\0")[:-1]
+
+    assert installed("a.onnx b.onnx")[-1] == "truck-env"
+    assert installed("a.onnx b.zip")[-1] == "truck-env[sb3]"
+    assert installed("")[-1] == "truck-env"
+
+
 def test_gitlab_snippet_in_docs_is_valid(tmp_path):
     text = (ROOT / "docs" / "ci.md").read_text()
     blocks = re.findall(r"```yaml\n(.*?)```", text, re.S)
