@@ -32,9 +32,12 @@ from truck_env import _core
 from truck_env.config import ACTION_MODES
 
 #: The metadata key of the action mode a model was trained in.
-MODE_KEY: str = _core.ONNX_MODE_KEY
+MODE_KEY: str = getattr(_core, "ONNX_MODE_KEY", "truck_env.action_mode")
 #: The default size cap of a model file, in bytes.
-MAX_BYTES: int = _core.ONNX_MAX_BYTES
+MAX_BYTES: int = getattr(_core, "ONNX_MAX_BYTES", 64 * 2**20)
+#: Whether this build has the ONNX runtime (the cargo feature ``onnx``; every wheel has it,
+#: ``./scripts/run`` only with ``TRUCK_ENV_ONNX=1``).
+AVAILABLE: bool = hasattr(_core, "OnnxPolicy")
 
 
 class OnnxPolicy:
@@ -51,6 +54,11 @@ class OnnxPolicy:
             raise ValueError(f"unknown mode {mode!r}: allowed {', '.join(ACTION_MODES)}")
         if not isinstance(max_bytes, int) or isinstance(max_bytes, bool) or max_bytes < 1:
             raise ValueError(f"invalid max_bytes = {max_bytes!r}: allowed an integer >= 1")
+        if not AVAILABLE:
+            raise ValueError(
+                "this build of truck-env has no ONNX runtime (built without the cargo feature "
+                "onnx): install the wheel, or TRUCK_ENV_ONNX=1 ./scripts/run"
+            )
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"model file not found: {self.path}")

@@ -318,6 +318,7 @@ def run(quick: bool = False, sizes=SIZES, modes=MODES) -> dict[str, Any]:
     results["eval"] = bench_eval(200 if quick else 2000, 3 if quick else 5)
     # The 100k-episode evaluation of the issue (about 17M steps): skipped in quick runs.
     results["eval 100k"] = None if quick else bench_eval_100k()
+    results["onnx"] = bench_onnx(200 if quick else 2000, 1 if quick else 3)
     results["targets"] = targets(results)
     return results
 
@@ -418,8 +419,127 @@ def report(r: dict[str, Any]) -> str:
             f"  evaluate(), {big['episodes']} random cases (suite, fused episodes, records,"
             f" summary): {big['seconds']:.2f} s, success {big['success_rate']:.3f}"
         )
+    lines += report_onnx(r.get("onnx"))
     lines += ["", f"targets ({m['cpu']}, batch kernel {m.get('batch_kernel', '?')})"]
-    for t in r["targets"]:
+    for t in r["targets"] + onnx_targets(r.get("onnx") or {}):
         mark = "ok  " if t["met"] else "MISS"
         lines.append(f"  {mark} {t['target']:<38} {t['ratio']:>7.2f}x (needs >= {t['needed']}x)")
     return "\n".join(lines)
+
+
+#: The agent of the ONNX row: the shipped setpoint agent (TD3, paper dynamics).
+ONNX_AGENT = "baselines/models/td3_setpoint_paper"
+
+_RSS_CODE = """
+import json, resource, sys, time
+from truck_env.evaluation.policy import resolve_policies
+from truck_env.evaluation.runner import run_episodes
+from truck_env.evaluation.suites import make_suite
+kind, spec, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
+cases = make_suite("hard", episodes=n, seed=0).cases
+if kind == "policy":
+    (p,) = resolve_policies([spec])
+else:
+    (p,) = resolve_policies([], models=[spec], algo="TD3", mode="setpoint")
+t0 = time.perf_counter()
+records, _ = run_episodes(p, cases, progress=False)
+dt = time.perf_counter() - t0
+docked = sum(r["outcome"] == "docked" for r in records) / len(records)
+print(json.dumps({"seconds": dt, "peak_rss_mb": resource.getrusage(
+    resource.RUSAGE_SELF).ru_maxrss / 1024, "success": docked, "torch": "torch" in sys.modules}))
+"""
+
+
+def bench_onnx(n: int = 2000, repeats: int = 3, root: str | None = None) -> dict[str, Any]:
+    """The shipped setpoint agent on the first ``n`` cases of the ``hard`` suite: its ONNX
+    graph fused in Rust (``eval --model AGENT.onnx``), its SB3 zip through PyTorch (``eval
+    --model AGENT.zip``, the per-step vector runner on one torch thread) and the fused fuzzy
+    cascade, each in a fresh process (so its peak RSS is its own), alternating, medians of
+    ``repeats``. Empty when the agent's files or the sb3 extra are missing (the PyTorch row is
+    then absent: NaN ratios)."""
+    import importlib.util
+    import json
+    import subprocess
+    from pathlib import Path
+
+    base = Path(root) if root else Path.cwd()
+    onnx_file, zip_file = base / f"{ONNX_AGENT}.onnx", base / f"{ONNX_AGENT}.zip"
+    if not onnx_file.is_file():
+        return {}
+    rows = {"onnx": ("model", str(onnx_file)), "cascade": ("policy", "fuzzy")}
+    if zip_file.is_file() and importlib.util.find_spec("stable_baselines3") is not None:
+        rows["pytorch"] = ("model", str(zip_file))
+    runs: dict[str, list[dict[str, Any]]] = {k: [] for k in rows}
+    for _ in range(repeats):
+        for k, (kind, spec) in rows.items():
+            t0 = time.perf_counter()
+            out = subprocess.run(
+                [sys.executable, "-c", _RSS_CODE, kind, spec, str(n)],
+                capture_output=True, text=True,
+            )  # fmt: skip
+            wall = time.perf_counter() - t0
+            if out.returncode != 0:
+                raise RuntimeError(f"bench onnx {k}: {out.stderr.strip()[-500:]}")
+            runs[k].append({**json.loads(out.stdout.strip().splitlines()[-1]), "wall": wall})
+    res: dict[str, Any] = {"cases": n, "agent": ONNX_AGENT}
+    for k, rs in runs.items():
+        res[k] = {
+            "seconds": statistics.median(r["seconds"] for r in rs),
+            "process seconds": statistics.median(r["wall"] for r in rs),
+            "peak_rss_mb": max(r["peak_rss_mb"] for r in rs),
+            "success": rs[0]["success"],
+            "imports torch": rs[0]["torch"],
+        }
+    sec = {k: res[k]["seconds"] for k in rows}
+    wall = {k: res[k]["process seconds"] for k in rows}
+    # The command as a user or a CI job runs it (start, imports, load, episodes, exit) ...
+    res["onnx vs pytorch"] = _ratio(wall.get("pytorch"), wall["onnx"])
+    # ... and the episodes alone (run_episodes, after the imports and the load).
+    res["onnx vs pytorch, episodes"] = _ratio(sec.get("pytorch"), sec["onnx"])
+    res["onnx / cascade time"] = _ratio(sec["onnx"], sec["cascade"])
+    return res
+
+
+def onnx_targets(o: dict[str, Any]) -> list[dict[str, Any]]:
+    """The ONNX row's targets: >= 20x PyTorch (the whole command, and the episodes alone),
+    within 3x of the cascade's episodes (3 x cascade time / ONNX time >= 1), peak RSS under
+    150 MB (150 / peak >= 1)."""
+    if not o:
+        return []
+    rows = [
+        ("ONNX vs --model ZIP, whole command", o["onnx vs pytorch"], 20.0),
+        ("ONNX vs --model ZIP, episodes alone", o["onnx vs pytorch, episodes"], 20.0),
+        ("ONNX fused within 3x of the cascade", _ratio(3.0, o["onnx / cascade time"]), 1.0),
+        ("ONNX peak RSS vs 150 MB", _ratio(150.0, o["onnx"]["peak_rss_mb"]), 1.0),
+    ]
+    return [
+        {"target": name, "ratio": ratio, "needed": need, "met": bool(ratio >= need)}
+        for name, ratio, need in rows
+    ]
+
+
+def report_onnx(o: dict[str, Any] | None) -> list[str]:
+    """The ONNX section of the report."""
+    if not o:
+        return ["", "(e) ONNX agent: not available (no baselines/models/*.onnx here)"]
+    lines = [
+        "",
+        f"(e) the shipped setpoint agent ({o['agent']}), {o['cases']} hard cases, each path in "
+        "its own process",
+        f"  {'path':<28} {'episodes':>8} {'command':>8} {'peak RSS':>9} {'success':>8} "
+        "torch imported",
+    ]
+    names = {"onnx": "ONNX fused (Rust, tract)", "pytorch": "--model ZIP (PyTorch)",
+             "cascade": "fuzzy cascade (fused)"}  # fmt: skip
+    for k, label in names.items():
+        if k in o:
+            r = o[k]
+            lines.append(
+                f"  {label:<28} {r['seconds']:>7.2f}s {r['process seconds']:>7.2f}s "
+                f"{r['peak_rss_mb']:>6.0f} MB "
+                f"{r['success']:>8.4f} {'yes' if r['imports torch'] else 'no'}"
+            )
+    for t in onnx_targets(o):
+        mark = "ok  " if t["met"] else "MISS"
+        lines.append(f"  {mark} {t['target']:<38} {t['ratio']:>7.2f}x (needs >= {t['needed']}x)")
+    return lines
