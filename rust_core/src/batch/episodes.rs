@@ -194,7 +194,7 @@ where
     // Only when the cases are at least the threshold (`usize::MAX`: never), in parts of at
     // least SPLIT_MIN cases (or the threshold, if lower), which keep the SIMD kernel busy.
     let part_min = parallel_threshold.clamp(1, SPLIT_MIN);
-    if workers > 1 && cases_deg.len() % 4 == 0 && n >= parallel_threshold && n >= 2 * part_min {
+    if workers > 1 && cases_deg.len().is_multiple_of(4) && n >= parallel_threshold && n >= 2 * part_min {
         if let Some(s) = seeds {
             super::check_len("seeds", s.len(), n)?;
         }
@@ -309,7 +309,7 @@ pub fn run_episodes_with<A>(
 where
     A: FnMut(&[f32], &[bool], &mut [f64]) -> Result<()>,
 {
-    if cases_deg.len() % 4 != 0 {
+    if !cases_deg.len().is_multiple_of(4) {
         return Err(Error::InvalidParam {
             field: "cases",
             value: cases_deg.len() as f64,

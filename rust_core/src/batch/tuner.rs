@@ -30,7 +30,7 @@ impl Tuner {
             self.best_ser = u64::MAX;
         }
         if k < PROBE {
-            (k % 2 == 0, true)
+            (k.is_multiple_of(2), true)
         } else {
             (self.use_par, false)
         }
