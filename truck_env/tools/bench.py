@@ -421,7 +421,7 @@ def report(r: dict[str, Any]) -> str:
         )
     lines += report_onnx(r.get("onnx"))
     lines += ["", f"targets ({m['cpu']}, batch kernel {m.get('batch_kernel', '?')})"]
-    for t in r["targets"] + onnx_targets(r.get("onnx") or {}):
+    for t in r["targets"]:
         mark = "ok  " if t["met"] else "MISS"
         lines.append(f"  {mark} {t['target']:<38} {t['ratio']:>7.2f}x (needs >= {t['needed']}x)")
     return "\n".join(lines)
