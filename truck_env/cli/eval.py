@@ -38,14 +38,16 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "mode), planner (the reference planner, steer mode; planner-setpoint in setpoint mode; "
         "one dynamics), "
         "module:function (a "
-        "callable on observations (n, 4) -> actions (n, 1)) or a model .zip; repeatable",
+        "callable on observations (n, 4) -> actions (n, 1)), an ONNX policy .onnx or a model "
+        ".zip; repeatable",
     )  # fmt: skip
     g.add_argument(
         "--compare", action="append", default=[], metavar="NAME",
         help="reference policy (shipped controllers), listed first; others are compared to it",
     )  # fmt: skip
     g.add_argument("--model", action="append", default=[], metavar="PATH",
-                   help="a Stable-Baselines3 model .zip; repeatable")  # fmt: skip
+                   help="an ONNX policy .onnx (run in Rust, no PyTorch; `truck-env export` "
+                   "writes one) or a Stable-Baselines3 model .zip; repeatable")  # fmt: skip
     g.add_argument(
         "--algo",
         choices=SB3_ALGOS,
