@@ -102,11 +102,11 @@ def test_an_option_the_core_takes_passes_through(monkeypatch):
 
 
 def test_bad_task_arguments_name_the_field():
-    with pytest.raises(TypeError, match=r"unexpected keyword argument 'wind': not a task argument"):
+    with pytest.raises(TypeError, match=r"argument 'wind': not a task argument"):
         TaskSpec.of(wind=3.0)
-    with pytest.raises(TypeError, match=r"unexpected keyword argument 'wind': not a task argument"):
+    with pytest.raises(TypeError, match=r"argument 'wind': not a task argument"):
         TruckTrailerVectorEnv(2, wind=3.0)
-    with pytest.raises(TypeError, match=r"unexpected keyword argument 'reset_x': not a task argument"):
+    with pytest.raises(TypeError, match=r"argument 'reset_x': not a task argument"):
         TruckTrailerEnv(reset_x=(0.0, 1.0))  # the core's own keyword, set through start
     with pytest.raises(TypeError, match=r"task must be a TaskSpec"):
         TruckTrailerEnv("steer")

@@ -10,6 +10,7 @@ from gymnasium.envs.registration import register, registry
 from truck_env._core import __version__ as _core_version
 from truck_env.config import DEFAULT_MAX_EPISODE_STEPS, ENV_ID, ENV_VARIANTS, Params, TaskSpec
 from truck_env.env import TruckTrailerEnv
+from truck_env.onnx import OnnxPolicy
 from truck_env.vector import TruckTrailerVectorEnv
 
 __version__ = _core_version
@@ -29,6 +30,7 @@ del _id, _kwargs
 # import stable-baselines3 and torch.
 __all__ = [
     "ENV_ID",
+    "OnnxPolicy",
     "Params",
     "TaskSpec",
     "TruckTrailerEnv",

@@ -15,6 +15,7 @@ from truck_env.cli import (
     certify,
     eval,
     examples,
+    export,
     export_safe,
     paper,
     rollout,
@@ -23,7 +24,7 @@ from truck_env.cli import (
     tune,
 )
 
-COMMANDS = (rollout, eval, certify, export_safe, paper, bench, train, tune, sweep)
+COMMANDS = (rollout, eval, certify, export, export_safe, paper, bench, train, tune, sweep)
 
 
 #: Exit codes: the gate passed, the gate failed, bad input or usage, an internal error.
