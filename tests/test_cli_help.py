@@ -82,7 +82,7 @@ def test_product_text_has_no_development_history(path):
 def test_cli_output_has_no_development_history():
     p = build_parser()
     texts = [p.format_help()] + [sp.format_help() for sp in _subparsers(p).choices.values()]
-    from truck_env.tools import bench
+    from truck_env.tools import throughput as bench
 
     r = bench.run(quick=True, sizes=(1, 16), modes=("steer",))
     texts += [bench.report(r), bench.report(r, check=True)]

@@ -30,6 +30,7 @@ GROUPS: dict[str, dict[str, list[str]]] = {
         "search": ["--planner-seed", "--budget"],
         "files": ["--out", "--verify"],
     },
+    "export": {"model": ["--mode", "--algo", "--dynamics"]},
     "export-safe": {"model": ["--mode", "--algo"]},
     "paper": {
         "controllers": ["--dynamics", "--fll-t", "--fll-c"],
@@ -72,6 +73,11 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
         ("label the hard suite (the ceiling)",
          "truck-env certify --suite hard --episodes 2000 --seed 0 --mode steer --out hard.json"),
         ("recheck every proof of a label file", "truck-env certify --verify hard.json"),
+    ],
+    "export": [
+        ("an SB3 agent as ONNX, evaluated in Rust without PyTorch",
+         "truck-env export agent.zip agent.onnx --mode setpoint --dynamics paper"),
+        ("say the algorithm", "truck-env export agent.zip agent.onnx --algo TD3"),
     ],
     "export-safe": [
         ("make a model loadable with --safe-load", "truck-env export-safe agent.zip safe.zip"),
