@@ -90,7 +90,9 @@ def test_quick_run_reports_the_machine_the_kernel_and_every_target():
     assert t16["ratio"] == pytest.approx(
         r["vector"]["16"]["truck steer"] / r["vector"]["16"]["numpy steer"]
     )
-    assert bench.missed(r) == [t for t in r["targets"] if t["ratio"] == t["ratio"] and not t["met"]]
+    # --check fails on every measured miss: the targets section's and the ONNX section's.
+    every = [*r["targets"], *bench.onnx_targets(r.get("onnx"))]
+    assert bench.missed(r) == [t for t in every if t["ratio"] == t["ratio"] and not t["met"]]
     text = bench.report(r)
     assert f"batch kernel {_core.BATCH_KERNEL}" in text
     assert "(d) truck-env eval" in text and "same records: yes" in text
