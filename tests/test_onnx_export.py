@@ -22,7 +22,12 @@ from truck_env.benchmark.models import load_sb3_model  # noqa: E402
 from truck_env.training.onnx_export import export_onnx  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = json.loads((ROOT / "baselines/results/results.json").read_text())["shipped"]
+_RESULTS = json.loads((ROOT / "baselines/results/results.json").read_text())
+# Every shipped agent, the from-scratch ones (``*_scratch.zip``) included.
+SHIPPED = {
+    **_RESULTS["shipped"],
+    **{f"{k} (scratch)": v for k, v in _RESULTS.get("shipped_scratch", {}).items() if v["path"]},
+}
 OBS = np.random.default_rng(7).uniform(-2, 2, (500, 4)).astype(np.float32)
 
 
