@@ -194,7 +194,11 @@ where
     // Only when the cases are at least the threshold (`usize::MAX`: never), in parts of at
     // least SPLIT_MIN cases (or the threshold, if lower), which keep the SIMD kernel busy.
     let part_min = parallel_threshold.clamp(1, SPLIT_MIN);
-    if workers > 1 && cases_deg.len().is_multiple_of(4) && n >= parallel_threshold && n >= 2 * part_min {
+    if workers > 1
+        && cases_deg.len().is_multiple_of(4)
+        && n >= parallel_threshold
+        && n >= 2 * part_min
+    {
         if let Some(s) = seeds {
             super::check_len("seeds", s.len(), n)?;
         }
