@@ -55,9 +55,18 @@ def test_entries_hold_the_configs_values(algo):
         # every other key is the algorithm's constructor argument
         assert set(entry) - ZOO_KEYS <= set(inspect.signature(cls).parameters)
         for key, v in cfg["hyperparams"].items():
-            if key in ("mirror", "policy_kwargs") or (key == "n_steps" and algo != "ppo"):
+            trainer_only = key in ("mirror", "odd_actor", "policy_kwargs")
+            if trainer_only or (key == "n_steps" and algo != "ppo"):
                 continue
             assert entry[key] == v, (env_id, key)
+        if cfg["hyperparams"].get("odd_actor"):  # a class name the Zoo imports
+            from rl_zoo3.utils import get_class_by_name
+
+            from truck_env.training.symmetric import ODD_POLICIES
+
+            assert get_class_by_name(entry["policy"]) is ODD_POLICIES[algo.upper()]
+        else:
+            assert entry["policy"] == "MlpPolicy"
         if "policy_kwargs" in cfg["hyperparams"]:  # a string the Zoo evaluates
             assert eval(entry["policy_kwargs"]) == cfg["hyperparams"]["policy_kwargs"]
         if cfg["hyperparams"].get("mirror"):
@@ -130,3 +139,20 @@ def test_start_mix_draws_the_box_with_its_fraction():
 def test_start_mix_refuses_bad_input(mix, match):
     with pytest.raises(ValueError, match=match):
         zoo.StartMix(gym.make(ENV_ID), mix)
+
+
+def test_odd_actor_entry_names_the_policy_class_the_zoo_imports():
+    from rl_zoo3.utils import get_class_by_name
+
+    from truck_env.training.symmetric import ODD_POLICIES
+
+    for algo, cfg_name in (("TD3", "td3_setpoint_paper_scratch"), ("SAC", "sac_setpoint_paper")):
+        cfg = load_config(zoo.CONFIGS / f"{cfg_name}.toml")
+        cfg["hyperparams"]["odd_actor"] = True
+        entry = zoo.zoo_entry(cfg, "truck_env/TruckTrailerSetpoint-v0")
+        assert get_class_by_name(entry["policy"]) is ODD_POLICIES[algo]
+        assert "odd_actor" not in entry
+    cfg = load_config(zoo.CONFIGS / "ppo_setpoint_paper.toml")
+    cfg["hyperparams"]["odd_actor"] = True
+    with pytest.raises(ValueError, match="odd_actor"):
+        zoo.zoo_entry(cfg, "truck_env/TruckTrailerSetpoint-v0")

@@ -430,6 +430,11 @@ def export_safe(
     model, a = load_sb3_model(str(src), algo)
     check_exportable(model, a, mode, str(src))
     policy = model.policy
+    if not type(policy).__module__.startswith("stable_baselines3."):
+        raise ValueError(
+            f"{src}: cannot export-safe the custom policy class {type(policy).__qualname__}: "
+            "the safe archive rebuilds SB3's stock policies only (truck-env export writes ONNX)"
+        )
     decl = {"mode": mode, "algo": a}
     decl["net_arch"] = _check_net_arch(policy.net_arch, a, str(src))
     decl["activation"] = _activation_name(policy.activation_fn)

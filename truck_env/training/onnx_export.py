@@ -62,9 +62,8 @@ def _actor(policy: Any, algo: str):
                 mean = p.action_net(p.mlp_extractor.forward_actor(features))
                 return torch.clamp(mean, -1.0, 1.0)
             if algo == "SAC":
-                a = p.actor
-                features = a.extract_features(obs, a.features_extractor)
-                squashed = torch.tanh(a.mu(a.latent_pi(features)))
+                mean, _, _ = p.actor.get_action_dist_params(obs)  # the odd actor's too
+                squashed = torch.tanh(mean)
             else:
                 squashed = p.actor(obs)
             # SB3's unscale_action for Box(-1, 1), low + (0.5 * (a + 1) * (high - low)), in

@@ -101,9 +101,24 @@ def train(
     torch.set_num_threads(1)
     # a deep copy: SB3 writes into policy_kwargs (SAC adds use_sde), the config stays as read
     hp, scale = algo_kwargs(copy.deepcopy(config["hyperparams"]))
+    policy: Any = "MlpPolicy"
+    odd = hp.pop("odd_actor", False)
+    if not isinstance(odd, bool):
+        raise ValueError(f"hyperparams.odd_actor must be true or false, got {odd!r}")
+    if odd:  # a mirror-equivariant actor (training.symmetric)
+        from truck_env.training.symmetric import ODD_POLICIES
+
+        if config["algo"] not in ODD_POLICIES:
+            raise ValueError(
+                f"hyperparams.odd_actor: allowed for {', '.join(ODD_POLICIES)}, "
+                f"not {config['algo']}"
+            )
+        if hp.get("use_sde"):
+            raise ValueError("hyperparams.odd_actor: not allowed with use_sde = true")
+        policy = ODD_POLICIES[config["algo"]]
     venv = make_vec_env(env_cfg, seed, scale)
     algo = getattr(sb3, config["algo"])
-    model = algo("MlpPolicy", venv, seed=seed, verbose=verbose, tensorboard_log=tensorboard,
+    model = algo(policy, venv, seed=seed, verbose=verbose, tensorboard_log=tensorboard,
                  device="cpu", **hp)  # fmt: skip
     if "replay_buffer_class" in hp:  # saved models name SB3's own buffer class (SB3 alone loads)
         model.replay_buffer_class = type(model.replay_buffer).__mro__[1]

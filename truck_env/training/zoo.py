@@ -103,6 +103,10 @@ def zoo_entry(cfg: dict[str, Any], env_id: str) -> dict[str, Any]:
     for key in ("reward_scale", "noise_theta"):
         if key in hp:
             raise ValueError(f"{name}: hyperparams.{key} has no RL Zoo counterpart")
+    if hp.pop("odd_actor", False):  # the Zoo imports a dotted policy name
+        if cfg["algo"] not in ("SAC", "TD3"):
+            raise ValueError(f"{name}: hyperparams.odd_actor: allowed for SAC, TD3")
+        out["policy"] = f"truck_env.training.symmetric.Odd{cfg['algo']}Policy"
     if hp.pop("mirror", False):
         n = int(hp.pop("n_steps", 1))
         cls = "MirroredNStepReplayBuffer" if n > 1 else "MirroredReplayBuffer"
