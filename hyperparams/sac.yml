@@ -2,15 +2,15 @@
 # edit (change the TOML config and regenerate). RL Zoo format:
 #   python -m rl_zoo3.train --algo sac --env <env id> \
 #       --gym-packages truck_env -conf hyperparams/sac.yml --eval-freq -1
-# truck_env/TruckTrailer-v0: baselines/configs/sac_setpoint_paper.toml
-# truck_env/TruckTrailerSetpoint-v0: baselines/configs/sac_setpoint_paper.toml
+# truck_env/TruckTrailer-v0: baselines/configs/sac_setpoint_paper_scratch.toml
+# truck_env/TruckTrailerSetpoint-v0: baselines/configs/sac_setpoint_paper_scratch.toml
 # truck_env/TruckTrailerSetpointKinematic-v0: baselines/configs/sac_setpoint_kinematic.toml
 # truck_env/TruckTrailerSteer-v0: baselines/configs/sac_steer_paper.toml
 truck_env/TruckTrailer-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
-  n_timesteps: 100000
-  policy: MlpPolicy
+  n_timesteps: 200000
+  policy: truck_env.training.symmetric.OddSACPolicy
   normalize: false
   learning_rate: 0.001
   buffer_size: 300000
@@ -26,15 +26,15 @@ truck_env/TruckTrailer-v0:
   callback:
   - truck_env.training.zoo.SuiteCheckpoint:
       env: {action_mode: setpoint, dynamics: paper, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
-      suites: ['random:standard', 'random:strict']
+      suites: ['hard:standard', 'random:strict']
       episodes: 500
       seed: 12345
       every: 1000
 truck_env/TruckTrailerSetpoint-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
-  n_timesteps: 100000
-  policy: MlpPolicy
+  n_timesteps: 200000
+  policy: truck_env.training.symmetric.OddSACPolicy
   normalize: false
   learning_rate: 0.001
   buffer_size: 300000
@@ -50,7 +50,7 @@ truck_env/TruckTrailerSetpoint-v0:
   callback:
   - truck_env.training.zoo.SuiteCheckpoint:
       env: {action_mode: setpoint, dynamics: paper, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
-      suites: ['random:standard', 'random:strict']
+      suites: ['hard:standard', 'random:strict']
       episodes: 500
       seed: 12345
       every: 1000

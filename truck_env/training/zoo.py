@@ -57,8 +57,8 @@ ZOO: dict[str, dict[str, str]] = {
         "truck_env/TruckTrailerSteer-v0": "ppo_steer_paper",
     },
     "sac": {
-        ENV_ID: "sac_setpoint_paper",
-        "truck_env/TruckTrailerSetpoint-v0": "sac_setpoint_paper",
+        ENV_ID: "sac_setpoint_paper_scratch",
+        "truck_env/TruckTrailerSetpoint-v0": "sac_setpoint_paper_scratch",
         "truck_env/TruckTrailerSetpointKinematic-v0": "sac_setpoint_kinematic",
         "truck_env/TruckTrailerSteer-v0": "sac_steer_paper",
     },
