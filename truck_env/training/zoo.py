@@ -104,9 +104,14 @@ def zoo_entry(cfg: dict[str, Any], env_id: str) -> dict[str, Any]:
         if key in hp:
             raise ValueError(f"{name}: hyperparams.{key} has no RL Zoo counterpart")
     if hp.pop("odd_actor", False):  # the Zoo imports a dotted policy name
-        if cfg["algo"] not in ("SAC", "TD3"):
-            raise ValueError(f"{name}: hyperparams.odd_actor: allowed for SAC, TD3")
-        out["policy"] = f"truck_env.training.symmetric.Odd{cfg['algo']}Policy"
+        from truck_env.training.symmetric import ODD_POLICIES
+
+        cls = ODD_POLICIES.get(cfg["algo"])
+        if cls is None:
+            raise ValueError(
+                f"{name}: hyperparams.odd_actor: allowed for {', '.join(ODD_POLICIES)}"
+            )
+        out["policy"] = f"{cls.__module__}.{cls.__qualname__}"
     if hp.pop("mirror", False):
         n = int(hp.pop("n_steps", 1))
         cls = "MirroredNStepReplayBuffer" if n > 1 else "MirroredReplayBuffer"
