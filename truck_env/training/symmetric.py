@@ -28,11 +28,14 @@ from stable_baselines3.sac.policies import SACPolicy
 from stable_baselines3.td3.policies import Actor as TD3Actor
 from stable_baselines3.td3.policies import TD3Policy
 
+from truck_env.training.hyperparams import MIRROR
+
 
 def _mirror(obs: torch.Tensor) -> torch.Tensor:
-    """``obs * MIRROR`` (x, alpha, beta negated), without a tensor constant: ONNX export
-    traces it as two negations."""
-    return torch.cat((-obs[..., :1], obs[..., 1:2], -obs[..., 2:]), dim=-1)
+    """``obs * MIRROR``, column by column (a slice, negated where MIRROR is -1): ONNX export
+    traces it as slices, negations and a concat, with no tensor constant."""
+    cols = [obs[..., i : i + 1] if s > 0 else -obs[..., i : i + 1] for i, s in enumerate(MIRROR)]
+    return torch.cat(cols, dim=-1)
 
 
 class OddTD3Actor(TD3Actor):
