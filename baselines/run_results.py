@@ -352,8 +352,9 @@ def _ship_scratch(runs: list[dict], runs_dir: Path, previous: dict) -> dict:
             print(f"warning: {src} missing (a fresh clone?); {key} from scratch not reshipped")
             continue
         for old in models.glob(f"*_{mode}_{dyn}{SCRATCH}.zip"):
-            if old != dest:
+            if old != dest:  # a superseded agent goes with its ONNX file
                 old.unlink()
+                old.with_suffix(".onnx").unlink(missing_ok=True)
         shutil.copyfile(src, dest)
         out[key] = dict(rec, path=str(dest.relative_to(HERE.parent)))
     return out

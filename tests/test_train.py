@@ -331,6 +331,15 @@ def test_run_results_from_scratch_ships_apart(tmp_path, monkeypatch):
     assert "td3_setpoint_kinematic_ft" not in text
     assert "- SAC steer paper: no from-scratch config (missed)" in text
     assert "still `ppo_setpoint_kinematic` seed 0" in text
+    # A better from-scratch run of another algorithm supersedes the shipped one: its zip and
+    # its ONNX file go, the new zip takes their place.
+    (tmp_path / "models" / "td3_setpoint_paper_scratch.onnx").write_text("graph")
+    runs.append(run("sac_setpoint_paper_scratch", "SAC", "paper", 0, 0.99))
+    scratch = rr._ship_scratch(runs, tmp_path / "runs", {})
+    assert scratch["setpoint paper"]["path"].endswith("sac_setpoint_paper_scratch.zip")
+    assert sorted(p.name for p in (tmp_path / "models").glob("*paper_scratch.*")) == [
+        "sac_setpoint_paper_scratch.zip"
+    ]
 
 
 def _configs_dir():
