@@ -4,8 +4,8 @@
 #       --gym-packages truck_env -conf hyperparams/sac.yml --eval-freq -1
 # truck_env/TruckTrailer-v0: baselines/configs/sac_setpoint_paper_scratch.toml
 # truck_env/TruckTrailerSetpoint-v0: baselines/configs/sac_setpoint_paper_scratch.toml
-# truck_env/TruckTrailerSetpointKinematic-v0: baselines/configs/sac_setpoint_kinematic.toml
-# truck_env/TruckTrailerSteer-v0: baselines/configs/sac_steer_paper.toml
+# truck_env/TruckTrailerSetpointKinematic-v0: baselines/configs/sac_setpoint_kinematic_scratch.toml
+# truck_env/TruckTrailerSteer-v0: baselines/configs/sac_steer_paper_scratch.toml
 truck_env/TruckTrailer-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
@@ -57,8 +57,8 @@ truck_env/TruckTrailerSetpoint-v0:
 truck_env/TruckTrailerSetpointKinematic-v0:
   env_kwargs: {action_mode: setpoint, dynamics: kinematic, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
-  n_timesteps: 100000
-  policy: MlpPolicy
+  n_timesteps: 300000
+  policy: truck_env.training.symmetric.OddSACPolicy
   normalize: false
   learning_rate: 0.001
   buffer_size: 300000
@@ -74,30 +74,31 @@ truck_env/TruckTrailerSetpointKinematic-v0:
   callback:
   - truck_env.training.zoo.SuiteCheckpoint:
       env: {action_mode: setpoint, dynamics: kinematic, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
-      suites: ['random:standard', 'random:strict']
+      suites: ['hard:standard', 'random:strict']
       episodes: 500
       seed: 12345
       every: 1000
 truck_env/TruckTrailerSteer-v0:
-  env_kwargs: {action_mode: steer, dynamics: paper, start: hard, tolerance: strict}
+  env_kwargs: {action_mode: steer, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
-  n_timesteps: 100000
-  policy: MlpPolicy
+  n_timesteps: 400000
+  policy: truck_env.training.symmetric.OddSACPolicy
   normalize: false
-  learning_rate: 0.0003
+  learning_rate: 0.001
   buffer_size: 300000
   learning_starts: 5000
   batch_size: 256
   gamma: 0.99
-  n_steps: 16
   train_freq: 8
   gradient_steps: 16
-  ent_coef: auto
+  ent_coef: auto_0.1
   policy_kwargs: dict(net_arch=[64, 64])
+  replay_buffer_class: importlib.import_module('truck_env.training.zoo').MirroredNStepReplayBuffer
+  replay_buffer_kwargs: dict(n_steps=16, gamma=0.99)
   callback:
   - truck_env.training.zoo.SuiteCheckpoint:
-      env: {action_mode: steer, dynamics: paper, tolerance: strict}
+      env: {action_mode: steer, dynamics: paper, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
       suites: ['hard:standard', 'random:strict']
-      episodes: 300
+      episodes: 500
       seed: 12345
-      every: 20000
+      every: 2000

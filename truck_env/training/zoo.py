@@ -59,8 +59,8 @@ ZOO: dict[str, dict[str, str]] = {
     "sac": {
         ENV_ID: "sac_setpoint_paper_scratch",
         "truck_env/TruckTrailerSetpoint-v0": "sac_setpoint_paper_scratch",
-        "truck_env/TruckTrailerSetpointKinematic-v0": "sac_setpoint_kinematic",
-        "truck_env/TruckTrailerSteer-v0": "sac_steer_paper",
+        "truck_env/TruckTrailerSetpointKinematic-v0": "sac_setpoint_kinematic_scratch",
+        "truck_env/TruckTrailerSteer-v0": "sac_steer_paper_scratch",
     },
     "td3": {
         ENV_ID: "td3_setpoint_paper_scratch",
