@@ -154,5 +154,12 @@ def test_odd_actor_entry_names_the_policy_class_the_zoo_imports():
         assert "odd_actor" not in entry
     cfg = load_config(zoo.CONFIGS / "ppo_setpoint_paper.toml")
     cfg["hyperparams"]["odd_actor"] = True
-    with pytest.raises(ValueError, match="odd_actor"):
+    with pytest.raises(ValueError, match="ppo_setpoint_paper: hyperparams.odd_actor: allowed"):
         zoo.zoo_entry(cfg, "truck_env/TruckTrailerSetpoint-v0")
+    # the trainer's own checks (training.symmetric.odd_policy): a bool, not with use_sde
+    cfg = load_config(zoo.CONFIGS / "sac_setpoint_paper_scratch.toml")
+    for bad, match in (({"odd_actor": "yes"}, "must be true or false"),
+                       ({"use_sde": True}, "not allowed with use_sde")):  # fmt: skip
+        c = {**cfg, "hyperparams": {**cfg["hyperparams"], **bad}}
+        with pytest.raises(ValueError, match=match):
+            zoo.zoo_entry(c, "truck_env/TruckTrailerSetpoint-v0")

@@ -101,21 +101,10 @@ def train(
     torch.set_num_threads(1)
     # a deep copy: SB3 writes into policy_kwargs (SAC adds use_sde), the config stays as read
     hp, scale = algo_kwargs(copy.deepcopy(config["hyperparams"]))
-    policy: Any = "MlpPolicy"
-    odd = hp.pop("odd_actor", False)
-    if not isinstance(odd, bool):
-        raise ValueError(f"hyperparams.odd_actor must be true or false, got {odd!r}")
-    if odd:  # a mirror-equivariant actor (training.symmetric)
-        from truck_env.training.symmetric import ODD_POLICIES
+    from truck_env.training.symmetric import odd_policy
 
-        if config["algo"] not in ODD_POLICIES:
-            raise ValueError(
-                f"hyperparams.odd_actor: allowed for {', '.join(ODD_POLICIES)}, "
-                f"not {config['algo']}"
-            )
-        if hp.get("use_sde"):
-            raise ValueError("hyperparams.odd_actor: not allowed with use_sde = true")
-        policy = ODD_POLICIES[config["algo"]]
+    # a mirror-equivariant actor with odd_actor = true (training.symmetric), else SB3's MLP
+    policy: Any = odd_policy(config["algo"], hp) or "MlpPolicy"
     venv = make_vec_env(env_cfg, seed, scale)
     algo = getattr(sb3, config["algo"])
     model = algo(policy, venv, seed=seed, verbose=verbose, tensorboard_log=tensorboard,

@@ -78,3 +78,21 @@ class OddSACPolicy(SACPolicy):
 
 #: The odd policy class of each algorithm that has one.
 ODD_POLICIES = {"TD3": OddTD3Policy, "SAC": OddSACPolicy}
+
+
+def odd_policy(algo: str, hp: dict[str, Any]) -> type | None:
+    """The policy class ``hyperparams.odd_actor`` asks for (popped from ``hp``), or None when
+    it is off: a ``ValueError`` if it is not a bool, for an algorithm without an odd policy,
+    or beside ``use_sde``. The trainer and the RL Zoo files both read it here."""
+    odd = hp.pop("odd_actor", False)
+    if not isinstance(odd, bool):
+        raise ValueError(f"hyperparams.odd_actor must be true or false, got {odd!r}")
+    if not odd:
+        return None
+    if algo not in ODD_POLICIES:
+        raise ValueError(
+            f"hyperparams.odd_actor: allowed for {', '.join(ODD_POLICIES)}, not {algo}"
+        )
+    if hp.get("use_sde"):
+        raise ValueError("hyperparams.odd_actor: not allowed with use_sde = true")
+    return ODD_POLICIES[algo]

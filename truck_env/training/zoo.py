@@ -103,15 +103,15 @@ def zoo_entry(cfg: dict[str, Any], env_id: str) -> dict[str, Any]:
     for key in ("reward_scale", "noise_theta"):
         if key in hp:
             raise ValueError(f"{name}: hyperparams.{key} has no RL Zoo counterpart")
-    if hp.pop("odd_actor", False):  # the Zoo imports a dotted policy name
-        from truck_env.training.symmetric import ODD_POLICIES
+    if "odd_actor" in hp:  # (symmetric imports torch: only for the configs that name it)
+        from truck_env.training.symmetric import odd_policy
 
-        cls = ODD_POLICIES.get(cfg["algo"])
-        if cls is None:
-            raise ValueError(
-                f"{name}: hyperparams.odd_actor: allowed for {', '.join(ODD_POLICIES)}"
-            )
-        out["policy"] = f"{cls.__module__}.{cls.__qualname__}"
+        try:
+            cls = odd_policy(cfg["algo"], hp)
+        except ValueError as e:
+            raise ValueError(f"{name}: {e}") from None
+        if cls is not None:  # the Zoo imports a dotted policy name
+            out["policy"] = f"{cls.__module__}.{cls.__qualname__}"
     if hp.pop("mirror", False):
         n = int(hp.pop("n_steps", 1))
         cls = "MirroredNStepReplayBuffer" if n > 1 else "MirroredReplayBuffer"
