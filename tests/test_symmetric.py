@@ -38,15 +38,15 @@ def test_odd_actor_is_odd_and_loads_with_sb3_alone(tmp_path, algo):
     import stable_baselines3 as sb3
     import torch
 
-    from truck_env.training.hyperparams import MIRROR
-    from truck_env.training.symmetric import ODD_POLICIES, _mirror
+    from truck_env.training.hyperparams import MIRROR, mirror_obs
+    from truck_env.training.symmetric import ODD_POLICIES
 
     _train(tmp_path, algo)
     model = getattr(sb3, algo).load(tmp_path / algo / "model.zip", device="cpu")
     assert type(model.policy) is ODD_POLICIES[algo]
     obs = torch.as_tensor(np.random.default_rng(1).uniform(-2, 2, (256, 4)).astype(np.float32))
     mirrored = obs * torch.as_tensor(M)
-    assert tuple(M) == MIRROR and torch.equal(_mirror(obs), mirrored)
+    assert tuple(M) == MIRROR and torch.equal(mirror_obs(obs), mirrored)
     with torch.no_grad():
         if algo == "TD3":
             a, b = model.policy.actor(obs), model.policy.actor(mirrored)

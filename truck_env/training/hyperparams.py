@@ -28,6 +28,17 @@ EXTRA_HYPERPARAMS = (
 MIRROR = (-1.0, 1.0, -1.0, -1.0)
 
 
+def mirror_obs(obs):
+    """``obs * MIRROR`` on a torch tensor of observations (last axis), column by column (a
+    slice, negated where MIRROR is -1): exact, and traced by ONNX export as slices, negations
+    and a concat, with no tensor constant. The mirrored replay buffer and the odd actors
+    (``training.symmetric``) share it."""
+    import torch
+
+    cols = [obs[..., i : i + 1] if s > 0 else -obs[..., i : i + 1] for i, s in enumerate(MIRROR)]
+    return torch.cat(cols, dim=-1)
+
+
 def mirrored_buffer(n_steps: int):
     """A replay buffer class (SB3's ``NStepReplayBuffer`` if ``n_steps > 1``, else
     ``ReplayBuffer``) whose samples are mirrored row by row with probability 1/2: the agent
@@ -43,11 +54,11 @@ def mirrored_buffer(n_steps: int):
         def _get_samples(self, batch_inds, env=None):
             s = super()._get_samples(batch_inds, env)
             flip = torch.rand(s.actions.shape[0], 1, device=s.actions.device) < 0.5
-            m = torch.as_tensor(MIRROR, dtype=s.observations.dtype, device=s.observations.device)
-            so = torch.where(flip, m, torch.ones_like(m))
             return s._replace(
-                observations=s.observations * so,
-                next_observations=s.next_observations * so,
+                observations=torch.where(flip, mirror_obs(s.observations), s.observations),
+                next_observations=torch.where(
+                    flip, mirror_obs(s.next_observations), s.next_observations
+                ),
                 actions=torch.where(flip, -s.actions, s.actions),
             )
 

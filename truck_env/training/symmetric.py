@@ -28,14 +28,7 @@ from stable_baselines3.sac.policies import SACPolicy
 from stable_baselines3.td3.policies import Actor as TD3Actor
 from stable_baselines3.td3.policies import TD3Policy
 
-from truck_env.training.hyperparams import MIRROR
-
-
-def _mirror(obs: torch.Tensor) -> torch.Tensor:
-    """``obs * MIRROR``, column by column (a slice, negated where MIRROR is -1): ONNX export
-    traces it as slices, negations and a concat, with no tensor constant."""
-    cols = [obs[..., i : i + 1] if s > 0 else -obs[..., i : i + 1] for i, s in enumerate(MIRROR)]
-    return torch.cat(cols, dim=-1)
+from truck_env.training.hyperparams import mirror_obs
 
 
 class OddTD3Actor(TD3Actor):
@@ -43,7 +36,7 @@ class OddTD3Actor(TD3Actor):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         a = self.mu(self.extract_features(obs, self.features_extractor))
-        b = self.mu(self.extract_features(_mirror(obs), self.features_extractor))
+        b = self.mu(self.extract_features(mirror_obs(obs), self.features_extractor))
         return 0.5 * (a - b)
 
 
@@ -64,7 +57,7 @@ class OddSACActor(SACActor):
         if self.use_sde:
             raise ValueError("odd_actor: use_sde is not supported")
         mean, log_std, kw = super().get_action_dist_params(obs)
-        mean_m, log_std_m, _ = super().get_action_dist_params(_mirror(obs))
+        mean_m, log_std_m, _ = super().get_action_dist_params(mirror_obs(obs))
         return 0.5 * (mean - mean_m), 0.5 * (log_std + log_std_m), kw
 
 
