@@ -57,7 +57,7 @@ truck_env/TruckTrailerSetpoint-v0:
 truck_env/TruckTrailerSetpointKinematic-v0:
   env_kwargs: {action_mode: setpoint, dynamics: kinematic, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
-  n_timesteps: 300000
+  n_timesteps: 400000
   policy: truck_env.training.symmetric.OddSACPolicy
   normalize: false
   learning_rate: 0.001
