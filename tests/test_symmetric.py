@@ -1,4 +1,4 @@
-"""hyperparams.odd_actor: TD3's and SAC's actors odd in the mirror (x, alpha, beta) by
+"""hyperparams.odd_actor: TD3's, SAC's and PPO's actors odd in the mirror (x, alpha, beta) by
 construction; saved models load with SB3 alone, export to ONNX, and export-safe refuses them."""
 
 import numpy as np
@@ -27,13 +27,21 @@ policy_kwargs = {{ net_arch = [16, 16] }}
 M = np.array([-1, 1, -1, -1], np.float32)
 
 
+PPO_CONFIG = (
+    CONFIG.replace("learning_starts = 100\nbuffer_size = 2000\n", "")
+    .replace("mirror = true\n", "")
+    .replace("batch_size = 32", "batch_size = 32\nn_steps = 64")
+)
+
+
 def _train(tmp_path, algo, odd="true", extra=""):
     p = tmp_path / f"{algo}.toml"
-    p.write_text(CONFIG.format(algo=algo, odd=odd, extra=extra))
+    text = PPO_CONFIG if algo in ("PPO", "A2C") else CONFIG
+    p.write_text(text.format(algo=algo, odd=odd, extra=extra))
     return train(load_config(p), out=tmp_path / algo)
 
 
-@pytest.mark.parametrize("algo", ["TD3", "SAC"])
+@pytest.mark.parametrize("algo", ["TD3", "SAC", "PPO"])
 def test_odd_actor_is_odd_and_loads_with_sb3_alone(tmp_path, algo):
     import stable_baselines3 as sb3
     import torch
@@ -52,10 +60,23 @@ def test_odd_actor_is_odd_and_loads_with_sb3_alone(tmp_path, algo):
             a, b = model.policy.actor(obs), model.policy.actor(mirrored)
             assert torch.equal(b, -a)  # exactly: (f(Ms) - f(s)) / 2 = -(f(s) - f(Ms)) / 2
             assert torch.equal(model.policy.actor_target(mirrored), -model.policy.actor_target(obs))
-        else:
+        elif algo == "SAC":
             (ma, la, _), (mb, lb, _) = (model.policy.actor.get_action_dist_params(o)
                                         for o in (obs, mirrored))  # fmt: skip
             assert torch.equal(mb, -ma) and torch.equal(lb, la)
+        else:  # the Gaussian's mean odd, its (state-independent) std the same
+            # (SB3 reuses one distribution object: read each before the next call)
+            d = model.policy.get_distribution(mirrored).distribution
+            mb, sb = d.mean.clone(), d.stddev.clone()
+            d = model.policy.get_distribution(obs).distribution
+            assert torch.equal(mb, -d.mean) and torch.equal(sb, d.stddev)
+            # the rollout's and the update's log-probabilities are that distribution's
+            want = d.log_prob(torch.zeros_like(d.mean)).sum(dim=1)
+            acts, _, logp = model.policy(obs)
+            _, logp2, _ = model.policy.evaluate_actions(obs, acts)
+            torch.testing.assert_close(logp2, logp)
+            _, logp0, _ = model.policy.evaluate_actions(obs, torch.zeros_like(acts))
+            torch.testing.assert_close(logp0, want)
         centre = torch.zeros((3, 4))
         centre[:, 1] = torch.tensor([-1.0, 0.0, 1.5])  # only y off the centre line
         assert torch.all(model.policy._predict(centre, deterministic=True) == 0)
@@ -66,7 +87,7 @@ def test_odd_actor_is_odd_and_loads_with_sb3_alone(tmp_path, algo):
     assert np.any(np.abs(pa) > 1e-3)  # not odd by being zero
 
 
-@pytest.mark.parametrize("algo", ["TD3", "SAC"])
+@pytest.mark.parametrize("algo", ["TD3", "SAC", "PPO"])
 def test_odd_actor_exports_to_onnx_not_to_the_safe_archive(tmp_path, algo):
     pytest.importorskip("onnx")
     from truck_env.benchmark.safe_load import export_safe
@@ -91,23 +112,27 @@ def test_odd_actor_exports_to_onnx_not_to_the_safe_archive(tmp_path, algo):
 @pytest.mark.parametrize(
     ("algo", "odd", "extra", "match"),
     [
-        ("PPO", "true", "", "odd_actor: allowed for TD3, SAC, not PPO"),
         ("SAC", "true", "use_sde = true", "odd_actor: not allowed with use_sde"),
         ("TD3", '"yes"', "", "odd_actor must be true or false"),
     ],
 )
 def test_bad_odd_actor(tmp_path, algo, odd, extra, match):
-    if algo == "PPO":
-        extra = "n_steps = 64"
-        text = CONFIG.replace("learning_starts = 100\nbuffer_size = 2000\n", "")
-        text = text.replace("mirror = true\n", "")
-        p = tmp_path / "ppo.toml"
-        p.write_text(text.format(algo=algo, odd=odd, extra=extra))
-        cfg = load_config(p)
-    else:
-        p = tmp_path / "bad.toml"
-        p.write_text(CONFIG.format(algo=algo, odd=odd, extra=extra))
-        cfg = load_config(p)
+    p = tmp_path / "bad.toml"
+    p.write_text(CONFIG.format(algo=algo, odd=odd, extra=extra))
+    cfg = load_config(p)
     with pytest.raises(ValueError, match=match):
         train(cfg, out=tmp_path / "run")
     assert not (tmp_path / "run" / "model.zip").exists()
+
+
+def test_odd_policy_names_the_algorithms_it_has():
+    from truck_env.training.symmetric import ODD_POLICIES, OddActorCriticPolicy, odd_policy
+
+    assert odd_policy("PPO", {"odd_actor": True}) is OddActorCriticPolicy
+    assert ODD_POLICIES["A2C"] is OddActorCriticPolicy
+    hp = {"odd_actor": False, "gamma": 0.9}
+    assert odd_policy("TD3", hp) is None and hp == {"gamma": 0.9}  # popped
+    with pytest.raises(ValueError, match="odd_actor: allowed for TD3, SAC, PPO, A2C, not DDPG"):
+        odd_policy("DDPG", {"odd_actor": True})
+    with pytest.raises(ValueError, match="odd_actor: not allowed with use_sde"):
+        odd_policy("PPO", {"odd_actor": True, "use_sde": True})

@@ -146,15 +146,15 @@ def test_odd_actor_entry_names_the_policy_class_the_zoo_imports():
 
     from truck_env.training.symmetric import ODD_POLICIES
 
-    for algo, cfg_name in (("TD3", "td3_setpoint_paper_scratch"), ("SAC", "sac_setpoint_paper")):
+    for algo, cfg_name in (("TD3", "td3_setpoint_paper_scratch"), ("SAC", "sac_setpoint_paper"),
+                           ("PPO", "ppo_setpoint_paper")):  # fmt: skip
         cfg = load_config(zoo.CONFIGS / f"{cfg_name}.toml")
         cfg["hyperparams"]["odd_actor"] = True
         entry = zoo.zoo_entry(cfg, "truck_env/TruckTrailerSetpoint-v0")
         assert get_class_by_name(entry["policy"]) is ODD_POLICIES[algo]
         assert "odd_actor" not in entry
-    cfg = load_config(zoo.CONFIGS / "ppo_setpoint_paper.toml")
-    cfg["hyperparams"]["odd_actor"] = True
-    with pytest.raises(ValueError, match="ppo_setpoint_paper: hyperparams.odd_actor: allowed"):
+    cfg["hyperparams"]["use_sde"] = True  # the PPO config's: its odd actor refuses gSDE
+    with pytest.raises(ValueError, match="ppo_setpoint_paper: hyperparams.odd_actor: not allowed"):
         zoo.zoo_entry(cfg, "truck_env/TruckTrailerSetpoint-v0")
     # the trainer's own checks (training.symmetric.odd_policy): a bool, not with use_sde
     cfg = load_config(zoo.CONFIGS / "sac_setpoint_paper_scratch.toml")

@@ -18,7 +18,7 @@ import numpy as np
 #: every sampled minibatch row is, with probability 1/2, replaced by its mirror image (x,
 #: alpha, beta and the action negated, y and the rewards kept), which the env's dynamics,
 #: rewards and inner loops map exactly onto each other; see ``mirrored_buffer``.
-#: ``odd_actor = true`` (SAC, TD3): the actor odd in that mirror by construction
+#: ``odd_actor = true`` (SAC, TD3, PPO): the actor odd in that mirror by construction
 #: (``training.symmetric``).
 EXTRA_HYPERPARAMS = (
     "reward_scale", "noise_type", "noise_std", "noise_theta", "mirror", "odd_actor",

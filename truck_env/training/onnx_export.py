@@ -4,7 +4,8 @@
 The graph maps observations ``(n, 4)`` float32 to actions ``(n, 1)`` float32, exactly what
 Stable-Baselines3's ``predict(obs, deterministic=True)`` computes:
 
-- PPO, A2C (and DAgger, a PPO ``MlpPolicy``): the action net's mean, clipped to the action
+- PPO, A2C (and DAgger, a PPO ``MlpPolicy``): the action net's mean (the odd actor's two
+  passes, ``training.symmetric``), clipped to the action
   space ``[-1, 1]`` as ``predict`` clips it;
 - SAC: the squashed mean, ``tanh(mu(latent))``, then ``predict``'s unscaling
   ``low + 0.5 * (a + 1) * (high - low)`` in the same float32 operations;
@@ -58,6 +59,8 @@ def _actor(policy: Any, algo: str):
         def forward(self, obs):
             p = self.policy
             if algo in ("PPO", "A2C"):
+                if hasattr(p, "odd_mean"):  # training.symmetric.OddActorCriticPolicy
+                    return torch.clamp(p.odd_mean(obs), -1.0, 1.0)
                 features = p.extract_features(obs, p.pi_features_extractor)
                 mean = p.action_net(p.mlp_extractor.forward_actor(features))
                 return torch.clamp(mean, -1.0, 1.0)
