@@ -6,7 +6,7 @@
 # truck_env/TruckTrailerSetpoint-v0: baselines/configs/td3_setpoint_paper_scratch.toml
 # truck_env/TruckTrailerSetpointKinematic-v0: baselines/configs/td3_setpoint_kinematic_scratch.toml
 truck_env/TruckTrailer-v0:
-  env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
+  env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: strict}
   n_envs: 8
   n_timesteps: 300000
   policy: truck_env.training.symmetric.OddTD3Policy
@@ -25,13 +25,13 @@ truck_env/TruckTrailer-v0:
   replay_buffer_kwargs: dict(n_steps=16, gamma=0.99)
   callback:
   - truck_env.training.zoo.SuiteCheckpoint:
-      env: {action_mode: setpoint, dynamics: paper, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
+      env: {action_mode: setpoint, dynamics: paper, tolerance: strict}
       suites: ['hard:standard', 'random:strict']
       episodes: 500
       seed: 12345
       every: 1000
 truck_env/TruckTrailerSetpoint-v0:
-  env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
+  env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: strict}
   n_envs: 8
   n_timesteps: 300000
   policy: truck_env.training.symmetric.OddTD3Policy
@@ -50,7 +50,7 @@ truck_env/TruckTrailerSetpoint-v0:
   replay_buffer_kwargs: dict(n_steps=16, gamma=0.99)
   callback:
   - truck_env.training.zoo.SuiteCheckpoint:
-      env: {action_mode: setpoint, dynamics: paper, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
+      env: {action_mode: setpoint, dynamics: paper, tolerance: strict}
       suites: ['hard:standard', 'random:strict']
       episodes: 500
       seed: 12345
