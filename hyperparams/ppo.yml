@@ -2,15 +2,15 @@
 # edit (change the TOML config and regenerate). RL Zoo format:
 #   python -m rl_zoo3.train --algo ppo --env <env id> \
 #       --gym-packages truck_env -conf hyperparams/ppo.yml --eval-freq -1
-# truck_env/TruckTrailer-v0: baselines/configs/ppo_setpoint_paper.toml
-# truck_env/TruckTrailerSetpoint-v0: baselines/configs/ppo_setpoint_paper.toml
-# truck_env/TruckTrailerSetpointKinematic-v0: baselines/configs/ppo_setpoint_kinematic.toml
+# truck_env/TruckTrailer-v0: baselines/configs/ppo_setpoint_paper_scratch.toml
+# truck_env/TruckTrailerSetpoint-v0: baselines/configs/ppo_setpoint_paper_scratch.toml
+# truck_env/TruckTrailerSetpointKinematic-v0: baselines/configs/ppo_setpoint_kinematic_scratch.toml
 # truck_env/TruckTrailerSteer-v0: baselines/configs/ppo_steer_paper.toml
 truck_env/TruckTrailer-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: strict}
   n_envs: 64
   n_timesteps: 1500000
-  policy: MlpPolicy
+  policy: truck_env.training.symmetric.OddActorCriticPolicy
   normalize: false
   env_wrapper:
   - truck_env.training.zoo.StartMix:
@@ -22,7 +22,7 @@ truck_env/TruckTrailer-v0:
           alpha: [-90, 90]
           beta: [-45, 45]
   n_steps: 256
-  batch_size: 4096
+  batch_size: 256
   n_epochs: 10
   learning_rate: lin_3e-4
   gamma: 0.995
@@ -41,7 +41,7 @@ truck_env/TruckTrailerSetpoint-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: strict}
   n_envs: 64
   n_timesteps: 1500000
-  policy: MlpPolicy
+  policy: truck_env.training.symmetric.OddActorCriticPolicy
   normalize: false
   env_wrapper:
   - truck_env.training.zoo.StartMix:
@@ -53,7 +53,7 @@ truck_env/TruckTrailerSetpoint-v0:
           alpha: [-90, 90]
           beta: [-45, 45]
   n_steps: 256
-  batch_size: 4096
+  batch_size: 256
   n_epochs: 10
   learning_rate: lin_3e-4
   gamma: 0.995
@@ -72,7 +72,7 @@ truck_env/TruckTrailerSetpointKinematic-v0:
   env_kwargs: {action_mode: setpoint, dynamics: kinematic, start: hard, tolerance: strict}
   n_envs: 64
   n_timesteps: 1500000
-  policy: MlpPolicy
+  policy: truck_env.training.symmetric.OddActorCriticPolicy
   normalize: false
   env_wrapper:
   - truck_env.training.zoo.StartMix:
@@ -84,7 +84,7 @@ truck_env/TruckTrailerSetpointKinematic-v0:
           alpha: [-90, 90]
           beta: [-45, 45]
   n_steps: 256
-  batch_size: 4096
+  batch_size: 256
   n_epochs: 10
   learning_rate: lin_3e-4
   gamma: 0.995

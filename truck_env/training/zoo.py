@@ -51,9 +51,9 @@ HYPERPARAMS = ROOT / "hyperparams"
 #: ``init``, no DAgger). ``truck_env/TruckTrailer-v0`` carries the setpoint paper recipe.
 ZOO: dict[str, dict[str, str]] = {
     "ppo": {
-        ENV_ID: "ppo_setpoint_paper",
-        "truck_env/TruckTrailerSetpoint-v0": "ppo_setpoint_paper",
-        "truck_env/TruckTrailerSetpointKinematic-v0": "ppo_setpoint_kinematic",
+        ENV_ID: "ppo_setpoint_paper_scratch",
+        "truck_env/TruckTrailerSetpoint-v0": "ppo_setpoint_paper_scratch",
+        "truck_env/TruckTrailerSetpointKinematic-v0": "ppo_setpoint_kinematic_scratch",
         "truck_env/TruckTrailerSteer-v0": "ppo_steer_paper",
     },
     "sac": {
