@@ -5,7 +5,7 @@
 # truck_env/TruckTrailer-v0: baselines/configs/ppo_setpoint_paper_scratch.toml
 # truck_env/TruckTrailerSetpoint-v0: baselines/configs/ppo_setpoint_paper_scratch.toml
 # truck_env/TruckTrailerSetpointKinematic-v0: baselines/configs/ppo_setpoint_kinematic_scratch.toml
-# truck_env/TruckTrailerSteer-v0: baselines/configs/ppo_steer_paper.toml
+# truck_env/TruckTrailerSteer-v0: baselines/configs/ppo_steer_paper_scratch.toml
 truck_env/TruckTrailer-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: strict}
   n_envs: 64
@@ -100,23 +100,23 @@ truck_env/TruckTrailerSetpointKinematic-v0:
       seed: 12345
       every: 50000
 truck_env/TruckTrailerSteer-v0:
-  env_kwargs: {action_mode: steer, dynamics: paper, start: hard}
-  n_envs: 16
-  n_timesteps: 500000
-  policy: MlpPolicy
+  env_kwargs: {action_mode: steer, dynamics: paper, start: hard, tolerance: strict}
+  n_envs: 64
+  n_timesteps: 1000000
+  policy: truck_env.training.symmetric.OddActorCriticPolicy
   normalize: false
   n_steps: 256
-  batch_size: 1024
+  batch_size: 256
   n_epochs: 10
-  learning_rate: 0.0003
-  gamma: 0.995
+  learning_rate: lin_3e-4
+  gamma: 0.99
   gae_lambda: 0.95
-  clip_range: 0.2
-  ent_coef: 0.0
+  clip_range: 0.1
+  ent_coef: 0.001
   policy_kwargs: dict(net_arch=[64, 64])
   callback:
   - truck_env.training.zoo.SuiteCheckpoint:
-      env: {action_mode: steer, dynamics: paper}
+      env: {action_mode: steer, dynamics: paper, tolerance: strict}
       suites: ['hard:standard', 'random:strict']
       episodes: 500
       seed: 12345

@@ -54,7 +54,7 @@ ZOO: dict[str, dict[str, str]] = {
         ENV_ID: "ppo_setpoint_paper_scratch",
         "truck_env/TruckTrailerSetpoint-v0": "ppo_setpoint_paper_scratch",
         "truck_env/TruckTrailerSetpointKinematic-v0": "ppo_setpoint_kinematic_scratch",
-        "truck_env/TruckTrailerSteer-v0": "ppo_steer_paper",
+        "truck_env/TruckTrailerSteer-v0": "ppo_steer_paper_scratch",
     },
     "sac": {
         ENV_ID: "sac_setpoint_paper_scratch",
