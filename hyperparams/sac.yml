@@ -9,9 +9,18 @@
 truck_env/TruckTrailer-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
-  n_timesteps: 200000
+  n_timesteps: 300000
   policy: truck_env.training.symmetric.OddSACPolicy
   normalize: false
+  env_wrapper:
+  - truck_env.training.zoo.StartMix:
+      mix:
+      - fraction: 0.5
+        start:
+          x: [-100, 100]
+          y: [40, 80]
+          alpha: [-90, 90]
+          beta: [-45, 45]
   learning_rate: 0.001
   buffer_size: 300000
   learning_starts: 5000
@@ -33,9 +42,18 @@ truck_env/TruckTrailer-v0:
 truck_env/TruckTrailerSetpoint-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
-  n_timesteps: 200000
+  n_timesteps: 300000
   policy: truck_env.training.symmetric.OddSACPolicy
   normalize: false
+  env_wrapper:
+  - truck_env.training.zoo.StartMix:
+      mix:
+      - fraction: 0.5
+        start:
+          x: [-100, 100]
+          y: [40, 80]
+          alpha: [-90, 90]
+          beta: [-45, 45]
   learning_rate: 0.001
   buffer_size: 300000
   learning_starts: 5000
