@@ -9,7 +9,7 @@
 truck_env/TruckTrailer-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
-  n_timesteps: 300000
+  n_timesteps: 400000
   policy: truck_env.training.symmetric.OddSACPolicy
   normalize: false
   env_wrapper:
@@ -42,7 +42,7 @@ truck_env/TruckTrailer-v0:
 truck_env/TruckTrailerSetpoint-v0:
   env_kwargs: {action_mode: setpoint, dynamics: paper, start: hard, tolerance: standard, tol_x: 1.5, tol_alpha: 5.0}
   n_envs: 8
-  n_timesteps: 300000
+  n_timesteps: 400000
   policy: truck_env.training.symmetric.OddSACPolicy
   normalize: false
   env_wrapper:

@@ -11,6 +11,15 @@ truck_env/TruckTrailer-v0:
   n_timesteps: 300000
   policy: truck_env.training.symmetric.OddTD3Policy
   normalize: false
+  env_wrapper:
+  - truck_env.training.zoo.StartMix:
+      mix:
+      - fraction: 0.25
+        start:
+          x: [-100, 100]
+          y: [40, 80]
+          alpha: [-90, 90]
+          beta: [-45, 45]
   learning_rate: 0.001
   buffer_size: 300000
   learning_starts: 5000
@@ -36,6 +45,15 @@ truck_env/TruckTrailerSetpoint-v0:
   n_timesteps: 300000
   policy: truck_env.training.symmetric.OddTD3Policy
   normalize: false
+  env_wrapper:
+  - truck_env.training.zoo.StartMix:
+      mix:
+      - fraction: 0.25
+        start:
+          x: [-100, 100]
+          y: [40, 80]
+          alpha: [-90, 90]
+          beta: [-45, 45]
   learning_rate: 0.001
   buffer_size: 300000
   learning_starts: 5000
